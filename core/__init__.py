@@ -1,0 +1,56 @@
+"""gyrodrift numeric core: drift of a three-axis gyrostabilized platform standing on the Earth.
+
+Pure numpy/scipy, SI units (rad, rad/s, m/s^2, s). Frames: ``n`` NED at the site, ``i``
+inertial (= ``n`` at ``t = 0``), ``p`` platform. See ``core.types`` for the data and
+``MODEL.md`` for the mathematics.
+
+Typical use from a bench script::
+
+    import numpy as np, core
+    model = core.PlatformModel(
+        site=core.Site(latitude_rad=np.radians(47.23)),
+        attitude_np=core.dcm_from_ypr(np.radians(30), np.radians(10), np.radians(-5)),
+        drift=core.DriftPolynomial(powers=np.array([[0, 0, 0]]),
+                                   coefficients=np.array([[1e-6, -8e-7, 5e-7]])),
+    )
+    t = np.linspace(0, 1e3, 1001)
+    sol = core.predict(model, t)                 # analytic interval propagation
+    ref = core.predict(model, t, method="numerical")
+    cmp = core.compare(model, t)                 # both, with deviations and cost ratios
+"""
+
+from core.earth import EARTH_RATE_RAD_S, STANDARD_GRAVITY_M_S2, normal_gravity
+from core.errors import GyrodriftError, InputError
+from core.frames import dcm_from_quaternion, dcm_from_ypr, quaternion_from_dcm, rotvec_from_dcm
+from core.solve import MODEL_VERSION, compare, predict
+from core.types import (
+    AccelerationHistory,
+    Comparison,
+    DriftPolynomial,
+    DriftSolution,
+    Interval,
+    PlatformModel,
+    Site,
+)
+
+__all__ = [
+    "MODEL_VERSION",
+    "EARTH_RATE_RAD_S",
+    "STANDARD_GRAVITY_M_S2",
+    "normal_gravity",
+    "GyrodriftError",
+    "InputError",
+    "dcm_from_quaternion",
+    "dcm_from_ypr",
+    "quaternion_from_dcm",
+    "rotvec_from_dcm",
+    "predict",
+    "compare",
+    "AccelerationHistory",
+    "Comparison",
+    "DriftPolynomial",
+    "DriftSolution",
+    "Interval",
+    "PlatformModel",
+    "Site",
+]

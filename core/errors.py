@@ -1,0 +1,30 @@
+"""Errors raised by the numeric core.
+
+One root class, :class:`GyrodriftError`; bad input is :class:`InputError` (also a
+``ValueError``) and names the offending parameter so the HTTP layer can report its path.
+"""
+
+from __future__ import annotations
+
+__all__ = ["GyrodriftError", "InputError"]
+
+
+class GyrodriftError(Exception):
+    """Root of every error the core raises on purpose."""
+
+
+class InputError(GyrodriftError, ValueError):
+    """An input violates the model's preconditions.
+
+    Parameters
+    ----------
+    parameter : str
+        Dotted name of the offending input (``"history.t_s"``, ``"t_s"``, ...).
+    message : str
+        What is wrong, in words a user can act on.
+    """
+
+    def __init__(self, parameter: str, message: str) -> None:
+        super().__init__(f"{parameter}: {message}")
+        self.parameter = parameter
+        self.message = message
