@@ -1,0 +1,105 @@
+"""The reference ("true") solution: adaptive high-order integration of the drift rotation.
+
+State: the drift quaternion ``E(t) = C_ip(0)^T C_ip(t)`` (scalar first) and the cumulative
+rotation angle. Integrating the drift rotation rather than the full attitude keeps the tiny
+drift angles at full relative precision (the tolerance of each component scales with its own
+size). DOP853 is restarted at every jump and kink of the acceleration history, where the
+local error estimates of a smooth method are not valid.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.integrate import solve_ivp
+
+from core.errors import GyrodriftError
+from core.model import Problem
+from core.quaternion import quat_apply, quat_apply_conj, quat_rotvec
+from core.types import DriftSolution
+
+__all__ = ["solve_reference"]
+
+FloatArray = NDArray[np.float64]
+
+
+def _rhs(problem: Problem):  # type: ignore[no-untyped-def]
+    def rhs(t: float, y: FloatArray) -> FloatArray:
+        q = y[:4] / np.sqrt(y[:4] @ y[:4])
+        f = quat_apply_conj(q[None, :], problem.b(t))
+        w = problem.polynomial(f)[0]
+        q0, q1, q2, q3 = y[:4]
+        return np.array(
+            [
+                -0.5 * (q1 * w[0] + q2 * w[1] + q3 * w[2]),
+                0.5 * (q0 * w[0] + q2 * w[2] - q3 * w[1]),
+                0.5 * (q0 * w[1] + q3 * w[0] - q1 * w[2]),
+                0.5 * (q0 * w[2] + q1 * w[1] - q2 * w[0]),
+                np.sqrt(w @ w),
+            ]
+        )
+
+    return rhs
+
+
+def solve_reference(
+    problem: Problem, t_s: FloatArray, *, rtol: float = 1e-12, atol: float = 1e-16
+) -> DriftSolution:
+    """Integrate the true model and sample it on ``t_s``.
+
+    Parameters
+    ----------
+    problem : Problem
+    t_s : ndarray, shape (n,), s
+        Non-decreasing output times, ``t_s[0] >= 0``; integration starts at ``t = 0``.
+    rtol, atol : float
+        DOP853 tolerances on the drift quaternion and the rotation angle.
+
+    Returns
+    -------
+    DriftSolution
+        ``method = "numerical"``, no intervals; ``stats`` holds ``nfev`` and ``segments``.
+    """
+    t_end = float(t_s[-1])
+    breaks = problem.history.breaks_s
+    breaks = breaks[(breaks > 0.0) & (breaks < t_end)]
+    edges = np.concatenate([[0.0], breaks, [t_end]])
+    rhs = _rhs(problem)
+    y = np.array([1.0, 0.0, 0.0, 0.0, 0.0])
+    states = np.empty((t_s.size, 5))
+    nfev = 0
+    lo = 0
+    for k in range(edges.size - 1):
+        a, b = edges[k], edges[k + 1]
+        last = k == edges.size - 2
+        hi = t_s.size if last else int(np.searchsorted(t_s, b, side="left"))
+        if b > a:
+            sol = solve_ivp(
+                rhs, (a, b), y, method="DOP853", rtol=rtol, atol=atol, dense_output=True
+            )
+            if not sol.success:
+                raise GyrodriftError(f"reference integration failed at t={sol.t[-1]}: {sol.message}")
+            nfev += int(sol.nfev)
+            if hi > lo:
+                states[lo:hi] = sol.sol(t_s[lo:hi]).T
+            y = sol.y[:, -1]
+        elif hi > lo:
+            states[lo:hi] = y
+        lo = hi
+    q = states[:, :4] / np.linalg.norm(states[:, :4], axis=1)[:, None]
+    omega_p = problem.polynomial(quat_apply_conj(q, problem.b(t_s)))
+    nu = np.linalg.norm(omega_p, axis=1)
+
+    omega_i = quat_apply(q, omega_p) @ problem.c_np0.T
+    return DriftSolution(
+        method="numerical",
+        t_s=t_s,
+        nu_rad_s=nu,
+        omega_platform_rad_s=omega_p,
+        omega_inertial_rad_s=omega_i,
+        rotation_angle_rad=states[:, 4],
+        drift_angle_rad=quat_rotvec(q),
+        intervals=(),
+        gravity_m_s2=problem.gravity_m_s2,
+        stats={"nfev": float(nfev), "segments": float(edges.size - 1)},
+    )

@@ -1,0 +1,199 @@
+"""Public entry points: one call from a model and a time grid to a solution or a comparison."""
+
+from __future__ import annotations
+
+import time
+import tracemalloc
+from collections.abc import Callable
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from core.analytic import solve_analytic
+from core.errors import InputError
+from core.model import Problem, compile_model
+from core.reference import solve_reference
+from core.types import Comparison, DriftSolution, Method, PlatformModel, Representation
+
+__all__ = ["MODEL_VERSION", "predict", "compare"]
+
+MODEL_VERSION = "gyrodrift-core/1"
+"""Changes whenever a result for the same inputs may change; part of the HTTP cache key."""
+
+FloatArray = NDArray[np.float64]
+
+
+def _grid(t_s: ArrayLike) -> FloatArray:
+    t = np.asarray(t_s, dtype=float)
+    if t.ndim != 1 or t.size == 0:
+        raise InputError("t_s", "expected a non-empty 1-D array of output times")
+    if not np.all(np.isfinite(t)):
+        raise InputError("t_s", "output times must be finite")
+    if t[0] < 0.0:
+        raise InputError("t_s", "output times must be >= 0 (the initial attitude is at t = 0)")
+    if t.size > 1 and np.any(np.diff(t) <= 0.0):
+        raise InputError("t_s", "output times must be strictly increasing")
+    return t
+
+
+def _check_coverage(problem: Problem, t: FloatArray) -> None:
+    if not problem.history.covers(0.0, float(t[-1])):
+        h = problem.history.t_s
+        raise InputError(
+            "history.t_s",
+            f"samples span [{h[0]:g}, {h[-1]:g}] s but the prediction needs [0, {t[-1]:g}] s",
+        )
+
+
+def _run(
+    problem: Problem,
+    t: FloatArray,
+    method: Method,
+    tolerance: float,
+    representation: Representation,
+    check_step_s: float | None,
+    max_interval_s: float | None,
+    rtol: float,
+) -> DriftSolution:
+    if method == "analytic":
+        return solve_analytic(
+            problem,
+            t,
+            tolerance=tolerance,
+            representation=representation,
+            check_step_s=check_step_s,
+            max_interval_s=max_interval_s,
+        )
+    if method == "numerical":
+        return solve_reference(problem, t, rtol=rtol)
+    raise InputError("method", f"unknown method {method!r}")
+
+
+def _validate_options(tolerance: float, rtol: float) -> None:
+    if not (np.isfinite(tolerance) and 0.0 < tolerance < 1.0):
+        raise InputError("tolerance", "must be in (0, 1)")
+    if not (np.isfinite(rtol) and 1e-14 <= rtol <= 1e-3):
+        raise InputError("rtol", "must be in [1e-14, 1e-3]")
+
+
+def predict(
+    model: PlatformModel,
+    t_s: ArrayLike,
+    method: Method = "analytic",
+    *,
+    tolerance: float = 1e-2,
+    representation: Representation = "liouville",
+    check_step_s: float | None = None,
+    max_interval_s: float | None = None,
+    rtol: float = 1e-12,
+) -> DriftSolution:
+    """Drift of the platform on the output grid ``t_s``.
+
+    Parameters
+    ----------
+    model : PlatformModel
+        SI inputs; see :mod:`core.types` for frames.
+    t_s : array_like, shape (n,), s
+        Strictly increasing output times, ``>= 0``.
+    method : {"analytic", "numerical"}
+        ``analytic``: the paper's closed-form interval propagation; ``numerical``: the reference
+        integration of the true model.
+    tolerance : float
+        Analytic: an interval ends where ``|omega_true - c nu| > tolerance |omega_true|``.
+    representation : {"liouville", "elliptic", "auto"}
+        Analytic: eq. (8) everywhere, eq. (7) everywhere it can be identified, or eq. (7) only
+        where its ``e^-y`` coefficient is not negligible.
+    check_step_s : float, optional
+        Analytic: spacing of the interval-end checks (default 1 % of the horizon).
+    max_interval_s : float, optional
+        Analytic: longest interval (default: the horizon).
+    rtol : float
+        Numerical: DOP853 relative tolerance.
+
+    Returns
+    -------
+    DriftSolution
+
+    Raises
+    ------
+    InputError
+        Bad inputs, naming the parameter.
+    """
+    _validate_options(tolerance, rtol)
+    problem = compile_model(model)
+    t = _grid(t_s)
+    _check_coverage(problem, t)
+    return _run(problem, t, method, tolerance, representation, check_step_s, max_interval_s, rtol)
+
+
+def _measure(fn: Callable[[], DriftSolution]) -> tuple[DriftSolution, float, int]:
+    """Wall time of one plain run, and tracemalloc peak of a second, traced run."""
+    start = time.perf_counter()
+    sol = fn()
+    elapsed = time.perf_counter() - start
+    was_tracing = tracemalloc.is_tracing()
+    if not was_tracing:
+        tracemalloc.start()
+    tracemalloc.reset_peak()
+    base, _ = tracemalloc.get_traced_memory()
+    fn()
+    _, peak = tracemalloc.get_traced_memory()
+    if not was_tracing:
+        tracemalloc.stop()
+    return sol, elapsed, max(int(peak - base), 1)
+
+
+def compare(
+    model: PlatformModel,
+    t_s: ArrayLike,
+    *,
+    tolerance: float = 1e-2,
+    representation: Representation = "liouville",
+    check_step_s: float | None = None,
+    max_interval_s: float | None = None,
+    rtol: float = 1e-12,
+) -> Comparison:
+    """Run the analytic method and the reference on one grid and compare them.
+
+    Each method runs twice: once timed (``time.perf_counter``), once under ``tracemalloc`` for its
+    peak memory (tracing slows the code, so the two are not measured in the same run).
+    Deviations are defined in :class:`core.types.Comparison`.
+    """
+    _validate_options(tolerance, rtol)
+    problem = compile_model(model)
+    t = _grid(t_s)
+    _check_coverage(problem, t)
+    analytic, ta, ma = _measure(
+        lambda: _run(
+            problem, t, "analytic", tolerance, representation, check_step_s, max_interval_s, rtol
+        )
+    )
+    reference, tr, mr = _measure(
+        lambda: _run(
+            problem, t, "numerical", tolerance, representation, check_step_s, max_interval_s, rtol
+        )
+    )
+    scale = float(np.max(reference.nu_rad_s))
+    scale = scale if scale > 0.0 else 1.0
+
+    def dev(a: FloatArray, b: FloatArray) -> float:
+        return float(np.max(np.abs(a - b)) / scale)
+
+    return Comparison(
+        analytic=analytic,
+        reference=reference,
+        max_projection_deviation=dev(analytic.omega_platform_rad_s, reference.omega_platform_rad_s),
+        max_inertial_projection_deviation=dev(
+            analytic.omega_inertial_rad_s, reference.omega_inertial_rad_s
+        ),
+        max_nu_deviation=dev(analytic.nu_rad_s, reference.nu_rad_s),
+        max_drift_angle_deviation_rad=float(
+            np.max(np.linalg.norm(analytic.drift_angle_rad - reference.drift_angle_rad, axis=1))
+        ),
+        analytic_time_s=ta,
+        reference_time_s=tr,
+        analytic_peak_memory_bytes=ma,
+        reference_peak_memory_bytes=mr,
+        time_ratio=tr / ta if ta > 0 else float("inf"),
+        memory_ratio=mr / ma,
+    )
