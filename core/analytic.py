@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 
 from core.liouville import liouville_branch, liouville_nu_theta, liouville_singularity
 from core.model import Problem, rotate_by_transpose
-from core.quaternion import quat_apply, quat_apply_conj, quat_from_axis_angle, quat_mul, quat_rotvec
+from core.quaternion import quat_apply, quat_from_axis_angle, quat_mul, quat_rotvec
 from core.types import DriftSolution, Interval, Representation
 
 __all__ = ["solve_analytic"]
@@ -27,7 +27,7 @@ __all__ = ["solve_analytic"]
 FloatArray = NDArray[np.float64]
 
 _REFINE_POINTS = 16  # sub-points per refinement pass of an interval end
-_REFINE_PASSES = 3  # end located to check_step / 16^3
+_REFINE_PASSES = 2  # end located to check_step / 16^2
 _SINGULARITY_MARGIN = 0.5  # an interval ends by half the time to a blow-up at the latest
 _ELLIPTIC_AUTO_RATIO = 1e-3  # 'auto': eq. (7) where |p / nu| > this * (|r nu| + |h|)
 
@@ -54,11 +54,10 @@ class _Law:
 
 
 def _local_law(
-    problem: Problem, t_k: float, q_k: FloatArray, representation: Representation
+    problem: Problem, t_k: float, e_k: FloatArray, representation: Representation
 ) -> tuple[_Law, FloatArray]:
     """Axis and law matched to the true model's derivatives at ``t_k`` (MODEL.md 4.1-4.5)."""
     order = 2 if representation == "liouville" else 3
-    e_k = _dcm(q_k)
     jet = problem.omega_jet(t_k, e_k, order)
     nu0 = float(np.linalg.norm(jet[0]))
     if nu0 == 0.0:
@@ -98,7 +97,7 @@ def _dcm(q: FloatArray) -> FloatArray:
 def _violates(
     problem: Problem,
     t_k: float,
-    q_k: FloatArray,
+    e_k: FloatArray,
     c: FloatArray,
     law: _Law,
     t: FloatArray,
@@ -106,7 +105,7 @@ def _violates(
 ) -> NDArray[np.bool_]:
     """The paper's check at times ``t``: does the frozen axis miss the true drift rate?"""
     nu, theta = law.nu_theta(t - t_k)
-    f = rotate_by_transpose(c, theta, quat_apply_conj(q_k[None, :], problem.b(t)))
+    f = rotate_by_transpose(c, theta, problem.b(t, e_k))
     omega = problem.polynomial(f)
     err = np.linalg.norm(omega - nu[:, None] * c, axis=1)
     bad = err > tolerance * np.linalg.norm(omega, axis=1)
@@ -134,7 +133,7 @@ def solve_analytic(
     representation : {"liouville", "elliptic", "auto"}
     check_step_s : float, optional
         Spacing of the checks (default 1 % of the horizon); a failed check is refined by
-        sub-division down to ``check_step_s / 4096``.
+        sub-division down to ``check_step_s / 256``.
     max_interval_s : float, optional
         Longest interval (default: no limit).
 
@@ -163,7 +162,8 @@ def solve_analytic(
     q_k = np.array([1.0, 0.0, 0.0, 0.0])
     angle_k = 0.0
     while True:
-        law, c = _local_law(problem, t_k, q_k, representation)
+        e_k = _dcm(q_k)
+        law, c = _local_law(problem, t_k, e_k, representation)
         caps = [(horizon, "end"), (t_k + max_len, "max_length")]
         j = int(np.searchsorted(jumps, t_k, side="right"))
         if j < jumps.size:
@@ -172,19 +172,20 @@ def solve_analytic(
         if math.isfinite(tau_sing):
             caps.append((t_k + max(_SINGULARITY_MARGIN * tau_sing, min_len), "singularity"))
         t_cap, reason = min(caps)
-        checks = np.arange(t_k + step, t_cap, step)
-        inside = kinks[(kinks > t_k) & (kinks < t_cap)]
-        checks = np.union1d(np.union1d(checks, inside), [t_cap])
+        checks = np.append(np.arange(t_k + step, t_cap, step), t_cap)
+        if kinks.size:
+            inside = kinks[(kinks > t_k) & (kinks < t_cap)]
+            checks = np.union1d(checks, inside)
         t_end = t_cap
         if horizon > t_k:
-            bad = _violates(problem, t_k, q_k, c, law, checks, tolerance)
+            bad = _violates(problem, t_k, e_k, c, law, checks, tolerance)
             if np.any(bad):
                 first = int(np.argmax(bad))
                 lo = checks[first - 1] if first > 0 else t_k
                 hi = checks[first]
                 for _ in range(_REFINE_PASSES):
                     sub = np.linspace(lo, hi, _REFINE_POINTS + 1)[1:]
-                    sbad = _violates(problem, t_k, q_k, c, law, sub, tolerance)
+                    sbad = _violates(problem, t_k, e_k, c, law, sub, tolerance)
                     i = int(np.argmax(sbad))
                     if not sbad[i]:  # rounding: the end point passed this time
                         lo = hi
@@ -222,8 +223,9 @@ def solve_analytic(
         angles0.append(angle_k)
         if t_end >= horizon:
             break
-        q_k = quat_mul(q_k, quat_from_axis_angle(c[None, :], np.array([theta]))[0])
-        q_k = q_k / np.linalg.norm(q_k)
+        half = 0.5 * theta
+        q_k = quat_mul(q_k, np.concatenate([[math.cos(half)], math.sin(half) * c]))
+        q_k = q_k / math.sqrt(q_k @ q_k)
         angle_k += theta
         t_k = t_end
 

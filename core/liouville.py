@@ -30,63 +30,69 @@ __all__ = ["liouville_s_S", "liouville_nu_theta", "liouville_singularity", "liou
 
 FloatArray = NDArray[np.float64]
 
-_SERIES_LIMIT = 0.5  # |q tau^2| below which C and S are summed as series
-_SERIES_TERMS = 14  # remainder < 0.5^14 / 28! ~ 1e-34 relative
+_SERIES_LIMIT = 0.1  # |q tau^2| below which C and S are summed as series
+# Taylor coefficients in x = q tau^2: C = sum x^n / (2n)!, S / tau = sum x^n / (2n+1)!;
+# eight terms leave a remainder below 0.1^8 / 16! ~ 5e-22 relative.
+_C_COEF = tuple(1.0 / math.factorial(2 * n) for n in range(8))[::-1]
+_S_COEF = tuple(1.0 / math.factorial(2 * n + 1) for n in range(8))[::-1]
+
+
+def _pick(v: FloatArray | float, mask: NDArray[np.bool_]) -> FloatArray | float:
+    return v[mask] if np.ndim(v) else v  # type: ignore[index]
 
 
 def liouville_s_S(
-    nu0: FloatArray, alpha: FloatArray, c0: FloatArray, tau: FloatArray
+    nu0: FloatArray | float, alpha: FloatArray | float, c0: FloatArray | float, tau: FloatArray
 ) -> tuple[FloatArray, FloatArray]:
-    """``s(tau)`` and ``S(tau)`` elementwise (all arguments broadcast together)."""
-    nu0, alpha, c0, tau = np.broadcast_arrays(
-        *(np.asarray(v, dtype=float) for v in (nu0, alpha, c0, tau))
-    )
+    """``s(tau)`` and ``S(tau)`` elementwise (parameters scalar or shaped like ``tau``)."""
+    tau = np.asarray(tau, dtype=float)
     q = alpha * alpha - 0.5 * c0 * nu0
     x = q * tau * tau
+    if np.ndim(x) == 0:
+        x = np.full(tau.shape, x)
+    small = np.abs(x) < _SERIES_LIMIT
+    if small.all():  # the physical regime: one Horner pass, no masking
+        c_sum = np.full(x.shape, _C_COEF[0])
+        s_sum = np.full(x.shape, _S_COEF[0])
+        for cc, sc in zip(_C_COEF[1:], _S_COEF[1:], strict=True):
+            c_sum = c_sum * x + cc
+            s_sum = s_sum * x + sc
+        big_s = tau * s_sum
+        return c_sum - alpha * big_s, big_s
     s = np.empty(x.shape)
     big_s = np.empty(x.shape)
-    small = np.abs(x) < _SERIES_LIMIT
     if np.any(small):
-        xs = x[small]
-        c_sum = np.zeros(xs.shape)
-        s_sum = np.zeros(xs.shape)
-        term_c = np.ones(xs.shape)
-        term_s = np.ones(xs.shape)
-        for n in range(_SERIES_TERMS):
-            c_sum += term_c
-            s_sum += term_s
-            term_c = term_c * xs / ((2 * n + 1) * (2 * n + 2))
-            term_s = term_s * xs / ((2 * n + 2) * (2 * n + 3))
-        ts = tau[small]
-        big_s[small] = ts * s_sum
-        s[small] = c_sum - alpha[small] * big_s[small]
+        part_c, part_s = liouville_s_S(
+            _pick(nu0, small), _pick(alpha, small), _pick(c0, small), tau[small]
+        )
+        s[small], big_s[small] = part_c, part_s
     hyp = (~small) & (x > 0)
     if np.any(hyp):
-        k = np.sqrt(q[hyp])
-        a = alpha[hyp]
+        qh = _pick(q, hyp)
+        k = np.sqrt(qh)
+        a = _pick(alpha, hyp)
         kt = k * tau[hyp]
         # 1 - a/k and 1 + a/k, the small one of the two through q - a^2 = -c0 nu0 / 2.
-        d = -0.5 * c0[hyp] * nu0[hyp]
+        d = -0.5 * _pick(c0, hyp) * _pick(nu0, hyp)
         one_minus = np.where(a >= 0, d / (k * (k + np.abs(a))), 1.0 - a / k)
         one_plus = np.where(a < 0, d / (k * (k + np.abs(a))), 1.0 + a / k)
         s[hyp] = 0.5 * (np.exp(-kt) * one_plus + np.exp(kt) * one_minus)
         big_s[hyp] = np.sinh(kt) / k
     trig = (~small) & (x < 0)
     if np.any(trig):
-        k = np.sqrt(-q[trig])
+        k = np.sqrt(-_pick(q, trig))
         kt = k * tau[trig]
         big_s[trig] = np.sin(kt) / k
-        s[trig] = np.cos(kt) - alpha[trig] * big_s[trig]
+        s[trig] = np.cos(kt) - _pick(alpha, trig) * big_s[trig]
     return s, big_s
 
 
 def liouville_nu_theta(
-    nu0: FloatArray, alpha: FloatArray, c0: FloatArray, tau: FloatArray
+    nu0: FloatArray | float, alpha: FloatArray | float, c0: FloatArray | float, tau: FloatArray
 ) -> tuple[FloatArray, FloatArray]:
     """``nu(tau)`` (rad/s) and ``theta(tau) = integral_0^tau nu`` (rad), elementwise."""
     s, big_s = liouville_s_S(nu0, alpha, c0, tau)
-    nu0b = np.broadcast_to(np.asarray(nu0, dtype=float), s.shape)
-    return nu0b / (s * s), nu0b * big_s / s
+    return nu0 / (s * s), nu0 * big_s / s
 
 
 def liouville_singularity(nu0: float, alpha: float, c0: float) -> float:

@@ -15,9 +15,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from core.earth import earth_rate_ned, normal_gravity
 from core.errors import InputError
-from core.frames import skew
 from core.history import History, compile_history, static_history
-from core.polynomial import CompiledPolynomial, compile_polynomial
+from core.quaternion import cross
+from core.polynomial import CompiledPolynomial, compile_polynomial, compose_jet
 from core.types import PlatformModel
 
 __all__ = ["Problem", "compile_model", "rotate_by_transpose"]
@@ -28,15 +28,23 @@ FloatArray = NDArray[np.float64]
 def rotate_by_transpose(axis: FloatArray, angle: FloatArray, v: FloatArray) -> FloatArray:
     """``Rot(axis, angle)^T v`` for many angles (n,) and vectors (n, 3) (Rodrigues)."""
     a = angle[:, None]
-    cross = np.cross(axis, v)
-    return (
-        v * np.cos(a) - np.sin(a) * cross + (2.0 * np.sin(0.5 * a) ** 2) * (v @ axis)[:, None] * axis
-    )
+    cross_av = cross(np.broadcast_to(axis, v.shape), v)
+    vers = 2.0 * np.sin(0.5 * a) ** 2  # 1 - cos a without cancellation
+    return np.asarray(v * np.cos(a) - np.sin(a) * cross_av + vers * (v @ axis)[:, None] * axis)
+
+
+def _skew1(v: FloatArray) -> FloatArray:
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
 
 
 @dataclass(frozen=True)
 class Problem:
     """A validated, compiled drift problem (SI).
+
+    The Earth turns the site frame about the fixed unit axis ``w`` at ``rate``:
+    ``C_in(t) = Rot(w, rate t) = M0 + cos(rate t) M1 + sin(rate t) M2`` with ``M0 = w w^T``,
+    ``M1 = I - w w^T``, ``M2 = [w x]``. ``n_parts[i] = C_np0^T M_i`` so that
+    ``b(t) = sum_i g_i(t) n_parts[i] A(t)`` is three matrix products on a whole grid.
 
     Attributes
     ----------
@@ -47,6 +55,8 @@ class Problem:
     gravity_m_s2 : float
     polynomial : CompiledPolynomial
     history : History
+    rate_rad_s : float
+    n_parts : ndarray, shape (3, 3, 3)
     """
 
     c_np0: FloatArray
@@ -54,45 +64,43 @@ class Problem:
     gravity_m_s2: float
     polynomial: CompiledPolynomial
     history: History
+    rate_rad_s: float
+    n_parts: FloatArray
 
-    def c_in(self, t: ArrayLike) -> FloatArray:
-        """Site frame in inertial axes, ``exp(t [W x])``, shape (n, 3, 3)."""
+    def b(self, t: ArrayLike, e_k: FloatArray | None = None) -> FloatArray:
+        """Specific force in initial platform axes, ``C_np0^T C_in(t) A(t)``, shape (n, 3).
+
+        With ``e_k`` (a drift rotation, (3, 3)) the result is ``e_k^T b(t)``.
+        """
         t = np.atleast_1d(np.asarray(t, dtype=float))
-        rate = float(np.linalg.norm(self.w_ned))
-        if rate == 0.0:
-            return np.broadcast_to(np.eye(3), (t.size, 3, 3)).copy()
-        k = skew(self.w_ned / rate)
-        a = rate * t
-        return (
-            np.eye(3)
-            + np.sin(a)[:, None, None] * k
-            + (2.0 * np.sin(0.5 * a) ** 2)[:, None, None] * (k @ k)
+        parts = self.n_parts if e_k is None else np.einsum("ji,kjl->kil", e_k, self.n_parts)
+        a = self.rate_rad_s * t
+        if self.history.kind == "static":
+            u = parts @ self.history.values[0]  # (3, 3): one vector per part
+            return np.asarray(u[0] + np.cos(a)[:, None] * u[1] + np.sin(a)[:, None] * u[2])
+        acc = self.history(t)
+        return np.asarray(
+            acc @ parts[0].T
+            + np.cos(a)[:, None] * (acc @ parts[1].T)
+            + np.sin(a)[:, None] * (acc @ parts[2].T)
         )
 
-    def b(self, t: ArrayLike) -> FloatArray:
-        """Specific force in initial platform axes, ``C_np0^T C_in(t) A(t)``, shape (n, 3)."""
-        t = np.atleast_1d(np.asarray(t, dtype=float))
-        a = self.history(t)
-        rate = float(np.linalg.norm(self.w_ned))
-        if rate > 0.0:
-            # C_in(t) A = Rot(w, rate t) A: Rodrigues on the vectors, no matrices built.
-            a = rotate_by_transpose(self.w_ned / rate, -rate * t, a)
-        return np.asarray(a @ self.c_np0)
-
-    def b_taylor(self, t: float, order: int) -> FloatArray:
-        """Right-sided Taylor coefficients of ``b`` at ``t``, shape (order + 1, 3)."""
-        a = self.history.taylor(t, order)
-        wx = skew(self.w_ned)
-        out = np.zeros((order + 1, 3))
-        # exp(s [W x]) = sum_m s^m [W x]^m / m!, times the series of A.
-        powers = [np.eye(3)]
+    def b_taylor(self, t: float, order: int, e_k: FloatArray | None = None) -> FloatArray:
+        """Right-sided Taylor coefficients of ``b`` (or ``e_k^T b``) at ``t``, (order + 1, 3)."""
+        acc = self.history.taylor(t, order)
+        parts = self.n_parts if e_k is None else np.einsum("ji,kjl->kil", e_k, self.n_parts)
+        a = self.rate_rad_s * t
+        # Taylor coefficients of C_in(t + s): m-th derivative of cos/sin over m!.
+        rot = [parts[0] + math.cos(a) * parts[1] + math.sin(a) * parts[2]]
         for m in range(1, order + 1):
-            powers.append(powers[-1] @ wx / m)
+            scale = self.rate_rad_s**m / math.factorial(m)
+            phase = a + 0.5 * math.pi * m
+            rot.append(scale * (math.cos(phase) * parts[1] + math.sin(phase) * parts[2]))
+        out = np.zeros((order + 1, 3))
         for n in range(order + 1):
             for m in range(n + 1):
-                out[n] += powers[m] @ a[n - m]
-        c_in = self.c_in(t)[0]
-        return np.asarray((out @ c_in.T) @ self.c_np0)
+                out[n] += rot[m] @ acc[n - m]
+        return out
 
     def omega_jet(self, t: float, e_k: FloatArray, order: int) -> FloatArray:
         """Taylor coefficients of the true drift rate (platform axes) at ``t``.
@@ -106,16 +114,16 @@ class Problem:
         ndarray, shape (order + 1, 3)
             ``omega(t + s) = sum_k out[k] s**k``; derivatives are ``k! out[k]``.
         """
-        bk = self.b_taylor(t, order) @ e_k  # rows: e_k^T b_n
-        r = np.zeros((order + 1, 3, 3))
-        r[0] = np.eye(3)
+        bk = self.b_taylor(t, order, e_k)  # e_k^T b_n
+        r = [np.eye(3)]
         f = np.zeros((order + 1, 3))
         omega = np.zeros((order + 1, 3))
+        expansion = self.polynomial.expansion(bk[0], order)
         for n in range(order + 1):
-            f[n] = sum(r[m].T @ bk[n - m] for m in range(n + 1))
-            omega[: n + 1] = self.polynomial.jet(f[: n + 1])
+            f[n] = sum((r[m].T @ bk[n - m] for m in range(1, n + 1)), bk[n])
+            omega[: n + 1] = compose_jet(expansion, f[: n + 1])
             if n < order:
-                r[n + 1] = sum(r[m] @ skew(omega[n - m]) for m in range(n + 1)) / (n + 1)
+                r.append(sum(r[m] @ _skew1(omega[n - m]) for m in range(n + 1)) / (n + 1))
         return omega
 
 
@@ -143,9 +151,16 @@ def compile_model(model: PlatformModel) -> Problem:
     elif not math.isfinite(g):
         raise InputError("gravity_m_s2", "must be finite")
     history = static_history(g) if model.history is None else compile_history(model.history)
+    w_ned = earth_rate_ned(lat, rate)
+    speed = float(np.linalg.norm(w_ned))
+    w = w_ned / speed if speed > 0.0 else np.array([0.0, 0.0, 1.0])
+    m0 = np.outer(w, w)
+    n_parts = np.stack([c.T @ m0, c.T @ (np.eye(3) - m0), c.T @ _skew1(w)])
     return Problem(
         c_np0=c,
-        w_ned=earth_rate_ned(lat, rate),
+        w_ned=w_ned,
+        rate_rad_s=speed,
+        n_parts=n_parts,
         gravity_m_s2=float(g),
         polynomial=compile_polynomial(model.drift),
         history=history,

@@ -5,25 +5,38 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["quat_apply", "quat_apply_conj", "quat_mul", "quat_rotvec", "quat_from_axis_angle"]
+__all__ = [
+    "cross",
+    "quat_apply", "quat_apply_conj", "quat_mul", "quat_rotvec", "quat_from_axis_angle"]
 
 FloatArray = NDArray[np.float64]
+
+
+def cross(a: FloatArray, b: FloatArray) -> FloatArray:
+    """Cross product over the last axis of (..., 3) arrays.
+
+    Written out because ``np.cross`` spends most of its time on axis bookkeeping for the
+    small arrays of the interval loop.
+    """
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
 
 
 def quat_apply(q: FloatArray, v: FloatArray) -> FloatArray:
     """``R(q) v`` for unit quaternions (n, 4) or (1, 4) and vectors (n, 3)."""
     w = q[:, :1]
     u = q[:, 1:]
-    t = 2.0 * np.cross(u, v)
-    return np.asarray(v + w * t + np.cross(u, t))
+    t = 2.0 * cross(u, v)
+    return np.asarray(v + w * t + cross(u, t))
 
 
 def quat_apply_conj(q: FloatArray, v: FloatArray) -> FloatArray:
     """``R(q)^T v`` for unit quaternions (n, 4) or (1, 4) and vectors (n, 3)."""
     w = q[:, :1]
     u = -q[:, 1:]
-    t = 2.0 * np.cross(u, v)
-    return np.asarray(v + w * t + np.cross(u, t))
+    t = 2.0 * cross(u, v)
+    return np.asarray(v + w * t + cross(u, t))
 
 
 def quat_mul(p: FloatArray, q: FloatArray) -> FloatArray:
@@ -31,7 +44,7 @@ def quat_mul(p: FloatArray, q: FloatArray) -> FloatArray:
     pw, pv = p[..., :1], p[..., 1:]
     qw, qv = q[..., :1], q[..., 1:]
     w = pw * qw - np.sum(pv * qv, axis=-1, keepdims=True)
-    v = pw * qv + qw * pv + np.cross(pv, qv)
+    v = pw * qv + qw * pv + cross(pv, qv)
     return np.concatenate([w, v], axis=-1)
 
 
