@@ -6,38 +6,15 @@ reference side is :mod:`tests.independent.picard`, written from MODEL.md alone.
 
 from __future__ import annotations
 
-import importlib
 import math
-import sys
 from dataclasses import dataclass
-from pathlib import Path
-from typing import Any
 
 import numpy as np
 import pytest
 
+import core
+
 from .picard import normal_gravity, solve_picard, ypr_dcm
-
-_REPO = Path(__file__).resolve().parents[2]
-
-
-def _import_core() -> Any:
-    """The repository's ``core`` package.
-
-    Under pytest's default ``prepend`` import mode ``tests/`` is put on ``sys.path``, and the
-    directory ``tests/core`` can then shadow the real package as an empty namespace package
-    (e.g. when pytest is started as ``pytest`` rather than ``python -m pytest``).
-    """
-    mod = importlib.import_module("core")
-    if getattr(mod, "__file__", None) != str(_REPO / "core" / "__init__.py"):
-        sys.modules.pop("core", None)
-        sys.path.insert(0, str(_REPO))
-        mod = importlib.import_module("core")
-    assert mod.__file__ == str(_REPO / "core" / "__init__.py"), mod
-    return mod
-
-
-core = _import_core()
 
 LAT_MODEL = math.radians(47.23)
 YPR_MODEL = (30.0, 10.0, -5.0)
