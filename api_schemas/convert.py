@@ -1,0 +1,386 @@
+"""From a validated request to SI core inputs and a cache key; from core results to JSON bytes.
+
+This is the one place where units are converted (``api_schemas.units``) and where the cross-field
+rules of the contract are checked.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import orjson
+from numpy.typing import NDArray
+
+import core
+from api_schemas.errors import FieldError, InvalidRequest
+from api_schemas.limits import Limits
+from api_schemas.request import PredictionRequest
+from api_schemas.units import (
+    M_S2_PER_ACCELERATION_UNIT,
+    RAD_S_PER_RATE_UNIT,
+    RESPONSE_UNITS,
+)
+from core.types import Method, Representation
+
+__all__ = [
+    "CoreRequest",
+    "to_core_request",
+    "output_grid",
+    "encode_prediction",
+    "invalid_request_from_core",
+    "DOCUMENT_VERSION",
+    "MAX_SPECIFIC_FORCE_M_S2",
+    "GRID_END_RTOL",
+]
+
+# Bump when the layout of the response document changes: cached documents are keyed on it.
+DOCUMENT_VERSION = "v1.0"
+MAX_SPECIFIC_FORCE_M_S2 = 1.0e4
+MAX_HISTORY_TIME_S = 1.0e9
+GRID_END_RTOL = 1e-9
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class CoreRequest:
+    """A validated request in core terms, with its cache key."""
+
+    key: str
+    model: core.PlatformModel
+    t_s: FloatArray
+    method: Method
+    tolerance: float
+    representation: Representation
+    compare: bool
+
+
+def output_grid(t_end_s: float, step_s: float, max_points: int) -> FloatArray:
+    """The grid 0, step, 2 step, ... <= t_end_s, with t_end_s itself when it is a multiple.
+
+    Raises
+    ------
+    InvalidRequest
+        The grid would have more than ``max_points`` points.
+    """
+    ratio = t_end_s / step_s
+    too_many = InvalidRequest.at(
+        ("body", "output", "step_s"),
+        f"the grid 0..t_end_s by step_s has about {ratio + 1:.6g} points; "
+        f"at most {max_points} allowed",
+        "too_many_points",
+    )
+    if not math.isfinite(ratio) or ratio > 2.0 * max_points:
+        raise too_many
+    steps = round(ratio)
+    ends_on_grid = abs(ratio - steps) <= GRID_END_RTOL * max(1.0, ratio)
+    if not ends_on_grid:
+        steps = math.floor(ratio)
+    if steps + 1 > max_points:
+        raise too_many
+    t = np.arange(steps + 1, dtype=np.float64) * step_s
+    if ends_on_grid:
+        t[-1] = t_end_s
+    return t
+
+
+def _strictly_increasing(t: FloatArray) -> int | None:
+    """Index of the first sample not above its predecessor, or None."""
+    bad = np.flatnonzero(np.diff(t) <= 0.0)
+    return int(bad[0]) + 1 if bad.size else None
+
+
+def _output_times(req: PredictionRequest, limits: Limits) -> FloatArray:
+    out = req.output
+    loc = ("body", "output")
+    regular = out.t_end_s is not None or out.step_s is not None
+    if regular and out.t_s is not None:
+        raise InvalidRequest.at(loc, "give either t_end_s with step_s, or t_s, not both", "output_form")
+    if out.t_s is not None:
+        t = np.asarray(out.t_s, dtype=np.float64)
+        if t[0] < 0.0:
+            raise InvalidRequest.at((*loc, "t_s", 0), "output times start at 0 or later", "negative_time")
+        bad = _strictly_increasing(t)
+        if bad is not None:
+            raise InvalidRequest.at((*loc, "t_s", bad), "times must be strictly increasing", "not_increasing")
+    elif out.t_end_s is not None and out.step_s is not None:
+        if out.t_end_s > limits.max_horizon_s:
+            raise InvalidRequest.at(
+                (*loc, "t_end_s"), f"at most {limits.max_horizon_s:g} s allowed", "horizon_too_long"
+            )
+        t = output_grid(out.t_end_s, out.step_s, limits.max_output_points)
+    else:
+        missing = "step_s" if out.t_end_s is not None else "t_end_s" if out.step_s is not None else "t_s"
+        raise InvalidRequest.at(
+            (*loc, missing), "give t_end_s with step_s, or t_s", "missing"
+        )
+    if t[-1] > limits.max_horizon_s:
+        raise InvalidRequest.at(
+            (*loc, "t_s", len(t) - 1), f"at most {limits.max_horizon_s:g} s allowed", "horizon_too_long"
+        )
+    return t
+
+
+def _attitude_np(req: PredictionRequest) -> FloatArray:
+    att = req.attitude
+    if att.quaternion is not None:
+        angles_given = {"yaw_deg", "pitch_deg", "roll_deg"} & att.model_fields_set
+        if angles_given:
+            raise InvalidRequest.at(
+                ("body", "attitude"),
+                f"give either yaw/pitch/roll or quaternion, not both ({', '.join(sorted(angles_given))} "
+                "given with quaternion)",
+                "attitude_form",
+            )
+        return np.asarray(core.dcm_from_quaternion(np.asarray(att.quaternion)), dtype=np.float64)
+    yaw, pitch, roll = np.radians([att.yaw_deg, att.pitch_deg, att.roll_deg])
+    return np.asarray(core.dcm_from_ypr(float(yaw), float(pitch), float(roll)), dtype=np.float64)
+
+
+def _drift(req: PredictionRequest) -> core.DriftPolynomial:
+    drift = req.drift
+    seen: dict[tuple[int, ...], int] = {}
+    for k, term in enumerate(drift.terms):
+        powers = tuple(term.powers)
+        if powers in seen:
+            raise InvalidRequest.at(
+                ("body", "drift", "terms", k, "powers"),
+                f"powers {list(powers)} already given in term {seen[powers]}",
+                "duplicate_powers",
+            )
+        seen[powers] = k
+    powers_arr = np.array([t.powers for t in drift.terms], dtype=np.int64)
+    order = powers_arr.sum(axis=1)
+    rate = RAD_S_PER_RATE_UNIT[drift.rate_unit]
+    accel = M_S2_PER_ACCELERATION_UNIT[drift.acceleration_unit]
+    coefficients = np.array([t.coefficients for t in drift.terms], dtype=np.float64)
+    coefficients *= (rate / accel ** order.astype(np.float64))[:, None]
+    # A canonical term order, so that the same polynomial written in another order shares a key.
+    idx = np.lexsort(powers_arr.T[::-1])
+    return core.DriftPolynomial(powers=powers_arr[idx], coefficients=coefficients[idx])
+
+
+def _history(req: PredictionRequest, t_out: FloatArray) -> core.AccelerationHistory | None:
+    acc = req.acceleration
+    if acc is None:
+        return None
+    loc = ("body", "acceleration")
+    n = len(acc.t_s)
+    for name in ("a_n", "a_e", "a_d"):
+        if len(getattr(acc, name)) != n:
+            raise InvalidRequest.at(
+                (*loc, name), f"has {len(getattr(acc, name))} samples but t_s has {n}", "length_mismatch"
+            )
+    t = np.asarray(acc.t_s, dtype=np.float64)
+    if np.abs(t).max() > MAX_HISTORY_TIME_S:
+        raise InvalidRequest.at((*loc, "t_s"), f"times beyond +-{MAX_HISTORY_TIME_S:g} s", "out_of_range")
+    bad = _strictly_increasing(t)
+    if bad is not None:
+        raise InvalidRequest.at((*loc, "t_s", bad), "times must be strictly increasing", "not_increasing")
+    if t[0] > 0.0 or t[-1] < t_out[-1]:
+        raise InvalidRequest.at(
+            (*loc, "t_s"),
+            f"the history spans [{t[0]:.9g}, {t[-1]:.9g}] s but must cover the output span "
+            f"[0, {t_out[-1]:.9g}] s",
+            "history_coverage",
+        )
+    f = np.column_stack([acc.a_n, acc.a_e, acc.a_d]).astype(np.float64)
+    f *= M_S2_PER_ACCELERATION_UNIT[acc.unit]
+    if np.abs(f).max() > MAX_SPECIFIC_FORCE_M_S2:
+        raise InvalidRequest.at(
+            loc, f"specific force components beyond +-{MAX_SPECIFIC_FORCE_M_S2:g} m/s^2", "out_of_range"
+        )
+    return core.AccelerationHistory(t_s=t, specific_force_ned_m_s2=f, interpolation=acc.interpolation)
+
+
+def _cache_key(canonical: dict[str, Any]) -> str:
+    # orjson writes every float as its shortest round-trip repr (numpy arrays included), with
+    # sorted keys: equal SI inputs give equal bytes, and no digit is lost.
+    blob = orjson.dumps(canonical, option=orjson.OPT_SORT_KEYS | orjson.OPT_SERIALIZE_NUMPY)
+    return hashlib.sha256(blob).hexdigest()
+
+
+def to_core_request(req: PredictionRequest, limits: Limits) -> CoreRequest:
+    """Convert a validated request to SI core inputs, checking the cross-field rules.
+
+    Raises
+    ------
+    InvalidRequest
+        A rule across fields is broken (output form, lengths, coverage, duplicate powers...).
+    """
+    t_out = _output_times(req, limits)
+    attitude_np = _attitude_np(req)
+    drift = _drift(req)
+    history = _history(req, t_out)
+    site = core.Site(latitude_rad=math.radians(req.site.latitude_deg), height_m=req.site.height_m)
+    gravity: float | None = None
+    if history is None:
+        gravity = (
+            req.gravity_m_s2
+            if req.gravity_m_s2 is not None
+            else float(core.normal_gravity(site.latitude_rad, site.height_m))
+        )
+    model = core.PlatformModel(
+        site=site,
+        attitude_np=attitude_np,
+        drift=drift,
+        history=history,
+        gravity_m_s2=gravity,
+        earth_rate_rad_s=req.earth_rate_rad_s,
+    )
+    analytic_used = req.method == "analytic" or req.compare
+    canonical = {
+        "document": DOCUMENT_VERSION,
+        "model_version": core.MODEL_VERSION,
+        "site": {"latitude_rad": site.latitude_rad, "height_m": site.height_m},
+        "attitude_np": attitude_np,
+        "drift": {"powers": drift.powers, "coefficients": drift.coefficients},
+        "history": None
+        if history is None
+        else {
+            "t_s": history.t_s,
+            "specific_force_ned_m_s2": history.specific_force_ned_m_s2,
+            "interpolation": history.interpolation,
+        },
+        "gravity_m_s2": gravity,
+        "earth_rate_rad_s": req.earth_rate_rad_s,
+        "t_s": t_out,
+        "method": req.method,
+        "compare": req.compare,
+        # Options that cannot change the answer are left out, so they do not split the cache.
+        "tolerance": req.tolerance if analytic_used else None,
+        "representation": req.representation if analytic_used else None,
+    }
+    return CoreRequest(
+        key=_cache_key(canonical),
+        model=model,
+        t_s=t_out,
+        method=req.method,
+        tolerance=req.tolerance,
+        representation=req.representation,
+        compare=req.compare,
+    )
+
+
+_CORE_PARAMETER_LOCS: dict[str, tuple[str | int, ...]] = {
+    "t_s": ("body", "output"),
+    "history": ("body", "acceleration"),
+    "history.t_s": ("body", "acceleration", "t_s"),
+    "history.specific_force_ned_m_s2": ("body", "acceleration"),
+    "history.interpolation": ("body", "acceleration", "interpolation"),
+    "site": ("body", "site"),
+    "site.latitude_rad": ("body", "site", "latitude_deg"),
+    "site.height_m": ("body", "site", "height_m"),
+    "attitude_np": ("body", "attitude"),
+    "quaternion": ("body", "attitude", "quaternion"),
+    "drift": ("body", "drift"),
+    "drift.powers": ("body", "drift", "terms"),
+    "drift.coefficients": ("body", "drift", "terms"),
+    "gravity_m_s2": ("body", "gravity_m_s2"),
+    "earth_rate_rad_s": ("body", "earth_rate_rad_s"),
+    "method": ("body", "method"),
+    "tolerance": ("body", "tolerance"),
+    "representation": ("body", "representation"),
+}
+
+
+def invalid_request_from_core(exc: core.InputError) -> InvalidRequest:
+    """The core's rejection of an input, reported at the request field it comes from."""
+    name = exc.parameter
+    loc = _CORE_PARAMETER_LOCS.get(name)
+    if loc is None:
+        head = name.split(".", 1)[0]
+        loc = _CORE_PARAMETER_LOCS.get(head, ("body",))
+    return InvalidRequest([FieldError(loc, f"{name}: {exc.message}", "model_precondition")])
+
+
+def _series(v: FloatArray) -> dict[str, FloatArray]:
+    return {axis: np.ascontiguousarray(v[:, j]) for j, axis in enumerate("xyz")}
+
+
+def _finite_or_none(x: float | None) -> float | None:
+    return None if x is None else float(x)
+
+
+def _interval(iv: core.Interval) -> dict[str, Any]:
+    return {
+        "t_start_s": float(iv.t_start_s),
+        "t_end_s": float(iv.t_end_s),
+        "branch": iv.branch,
+        "c0": float(iv.c0),
+        "c1": _finite_or_none(iv.c1),
+        "c2": _finite_or_none(iv.c2),
+        "axis": [float(c) for c in iv.axis],
+        "rotation_angle_rad": float(iv.rotation_angle_rad),
+        "nu0_rad_s": float(iv.nu0_rad_s),
+        "end_reason": iv.end_reason,
+    }
+
+
+def _comparison(cmp: core.Comparison) -> dict[str, Any]:
+    return {
+        "max_projection_deviation": float(cmp.max_projection_deviation),
+        "max_inertial_projection_deviation": float(cmp.max_inertial_projection_deviation),
+        "max_nu_deviation": float(cmp.max_nu_deviation),
+        "max_drift_angle_deviation_rad": float(cmp.max_drift_angle_deviation_rad),
+        "analytic_wall_time_s": float(cmp.analytic_time_s),
+        "reference_wall_time_s": float(cmp.reference_time_s),
+        "analytic_peak_memory_bytes": int(cmp.analytic_peak_memory_bytes),
+        "reference_peak_memory_bytes": int(cmp.reference_peak_memory_bytes),
+        "time_ratio": float(cmp.time_ratio),
+        "memory_ratio": float(cmp.memory_ratio),
+    }
+
+
+def _all_finite(doc: Any) -> bool:
+    if isinstance(doc, dict):
+        return all(_all_finite(v) for v in doc.values())
+    if isinstance(doc, list):
+        return all(_all_finite(v) for v in doc)
+    if isinstance(doc, np.ndarray):
+        return bool(np.isfinite(doc).all())
+    if isinstance(doc, float):
+        return math.isfinite(doc)
+    return True
+
+
+def encode_prediction(
+    key: str, solution: core.DriftSolution, comparison: core.Comparison | None = None
+) -> bytes:
+    """The ``Prediction`` document as JSON bytes, straight from the result arrays.
+
+    Raises
+    ------
+    InvalidRequest
+        The model gave non-finite numbers (JSON cannot carry them): inputs beyond its range.
+    """
+    doc: dict[str, Any] = {
+        "id": key,
+        "method": solution.method,
+        "model_version": core.MODEL_VERSION,
+        # Only the at-rest history uses gravity; with a measured history the core reports NaN.
+        "gravity_m_s2": float(solution.gravity_m_s2)
+        if math.isfinite(solution.gravity_m_s2)
+        else None,
+        "t_s": np.ascontiguousarray(solution.t_s, dtype=np.float64),
+        "nu_rad_s": np.ascontiguousarray(solution.nu_rad_s, dtype=np.float64),
+        "omega_platform_rad_s": _series(solution.omega_platform_rad_s),
+        "omega_inertial_rad_s": _series(solution.omega_inertial_rad_s),
+        "rotation_angle_rad": np.ascontiguousarray(solution.rotation_angle_rad, dtype=np.float64),
+        "drift_angle_rad": _series(solution.drift_angle_rad),
+        "intervals": [_interval(iv) for iv in solution.intervals],
+        "units": RESPONSE_UNITS,
+    }
+    if comparison is not None:
+        doc["comparison"] = _comparison(comparison)
+    if not _all_finite(doc):
+        raise InvalidRequest.at(
+            ("body",),
+            "the model produced non-finite values for these inputs (drift or horizon too large?)",
+            "non_finite_result",
+        )
+    return orjson.dumps(doc, option=orjson.OPT_SERIALIZE_NUMPY)

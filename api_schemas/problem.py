@@ -1,0 +1,40 @@
+"""Problem details (RFC 9457), the body of every error response."""
+
+from __future__ import annotations
+
+from pydantic import BaseModel, Field
+
+__all__ = ["Problem", "ProblemFieldError", "PROBLEM_MEDIA_TYPE", "PROBLEM_TYPES"]
+
+PROBLEM_MEDIA_TYPE = "application/problem+json"
+
+PROBLEM_TYPES: dict[str, str] = {
+    "invalid-request": "urn:gyrodrift:problem:invalid-request",
+    "body-too-large": "urn:gyrodrift:problem:body-too-large",
+    "unsupported-media-type": "urn:gyrodrift:problem:unsupported-media-type",
+}
+
+
+class ProblemFieldError(BaseModel):
+    """Why one field is invalid."""
+
+    loc: list[str | int] = Field(
+        description='Path of the field from the root, e.g. ["body", "site", "latitude_deg"].'
+    )
+    msg: str = Field(description="What is wrong, in words.")
+    type: str = Field(description="Machine-readable error tag, e.g. greater_than_equal.")
+
+
+class Problem(BaseModel):
+    """An error, as problem details (RFC 9457)."""
+
+    type: str = Field("about:blank", description="URI identifying the problem type.")
+    title: str = Field(description="Short summary of the problem type.")
+    status: int = Field(description="HTTP status code.")
+    detail: str | None = Field(None, description="Explanation of this occurrence.")
+    errors: list[ProblemFieldError] | None = Field(
+        None, description="Field errors (422), the first few if there are many."
+    )
+    error_count: int | None = Field(
+        None, description="How many field errors there were in all (422)."
+    )

@@ -1,0 +1,269 @@
+"""The v1 request document: what a client sends to ``POST /v1/predictions``.
+
+Units are the client's (degrees, deg/h, g...) as named in each field; ``api_schemas.convert``
+turns a validated request into SI core inputs, once. Checks that need only one field live here;
+checks across fields (lengths that must match, a history that must cover the output span) live in
+``convert`` where every field is known.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Any, Literal
+
+import orjson
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, ValidationInfo, field_validator
+from pydantic_core import PydanticCustomError
+
+from api_schemas.errors import InvalidRequest
+from api_schemas.limits import Limits
+from api_schemas.units import AccelerationUnit, RateUnit
+from core import EARTH_RATE_RAD_S
+
+__all__ = [
+    "Site",
+    "Attitude",
+    "DriftTerm",
+    "Drift",
+    "AccelerationHistory",
+    "OutputGrid",
+    "PredictionRequest",
+    "parse_prediction_request",
+    "QUATERNION_NORM_TOLERANCE",
+]
+
+QUATERNION_NORM_TOLERANCE = 1e-6
+LIMITS_CONTEXT_KEY = "limits"
+
+
+def _limits(info: ValidationInfo) -> Limits:
+    context = info.context if isinstance(info.context, dict) else {}
+    limits = context.get(LIMITS_CONTEXT_KEY)
+    return limits if isinstance(limits, Limits) else Limits()
+
+
+def _too_long(value: Any, limit: int, what: str) -> None:
+    # Runs before item validation so a list far over the limit is not validated item by item.
+    if isinstance(value, list) and len(value) > limit:
+        raise PydanticCustomError(
+            "too_long", "at most {limit} {what} allowed, got {count}",
+            {"limit": limit, "what": what, "count": len(value)},
+        )
+
+
+class _Strict(BaseModel):
+    """Strict JSON types (no "1.5" for 1.5), unknown fields rejected, NaN/Infinity rejected."""
+
+    model_config = ConfigDict(strict=True, extra="forbid", allow_inf_nan=False)
+
+
+Samples = Annotated[list[float], Field(min_length=2)]
+Vector3 = Annotated[list[float], Field(min_length=3, max_length=3)]
+
+
+class Site(_Strict):
+    """Where the platform stands on the Earth."""
+
+    latitude_deg: float = Field(
+        ge=-90.0, le=90.0, description="Geodetic (WGS-84) latitude, deg, north positive."
+    )
+    height_m: float = Field(
+        0.0, ge=-1.0e4, le=1.0e5,
+        description="Height above the WGS-84 ellipsoid, m. Only affects the default gravity.",
+    )
+
+
+class Attitude(_Strict):
+    """Initial platform attitude ``C_np(0)`` (platform X/Y/Z coordinates to NED).
+
+    Give either yaw/pitch/roll (intrinsic z-y'-x'': ``C_np = Rz(yaw) Ry(pitch) Rx(roll)``,
+    right-handed, positive counter-clockwise looking down each axis) or a unit quaternion, not
+    both. All omitted: platform axes aligned with North, East, Down.
+    """
+
+    yaw_deg: float = Field(0.0, ge=-360.0, le=360.0, description="Yaw about Down, deg.")
+    pitch_deg: float = Field(0.0, ge=-360.0, le=360.0, description="Pitch about the yawed y', deg.")
+    roll_deg: float = Field(0.0, ge=-360.0, le=360.0, description="Roll about x'', deg.")
+    quaternion: Annotated[list[float], Field(min_length=4, max_length=4)] | None = Field(
+        None,
+        description=(
+            "Hamilton unit quaternion [w, x, y, z] (scalar first) rotating platform coordinates to "
+            f"NED. Its norm must be 1 within {QUATERNION_NORM_TOLERANCE:g}; it is then normalized."
+        ),
+    )
+
+    @field_validator("quaternion")
+    @classmethod
+    def _unit_norm(cls, q: list[float] | None) -> list[float] | None:
+        if q is None:
+            return None
+        norm = sum(c * c for c in q) ** 0.5
+        if abs(norm - 1.0) > QUATERNION_NORM_TOLERANCE:
+            raise PydanticCustomError(
+                "quaternion_norm",
+                "quaternion norm is {norm:.9g}; it must be 1 within {tol:g}",
+                {"norm": norm, "tol": QUATERNION_NORM_TOLERANCE},
+            )
+        return [c / norm for c in q]
+
+
+class DriftTerm(_Strict):
+    """One monomial of the drift polynomial: ``k * fX**a1 * fY**a2 * fZ**a3`` per platform axis."""
+
+    powers: Annotated[list[Annotated[int, Field(ge=0)]], Field(min_length=3, max_length=3)] = Field(
+        description="Exponents [a1, a2, a3] of the platform-axis specific force fX, fY, fZ.",
+    )
+    coefficients: Vector3 = Field(
+        description=(
+            "Coefficients [kX, kY, kZ] of the drift rate about platform X, Y, Z, in "
+            "rate_unit per acceleration_unit**(a1 + a2 + a3)."
+        ),
+    )
+
+    @field_validator("powers")
+    @classmethod
+    def _order_within_limit(cls, powers: list[int], info: ValidationInfo) -> list[int]:
+        limit = _limits(info).max_polynomial_order
+        if sum(powers) > limit:
+            raise PydanticCustomError(
+                "order_too_high", "total order {order} is above the limit {limit}",
+                {"order": sum(powers), "limit": limit},
+            )
+        return powers
+
+
+class Drift(_Strict):
+    """Gyro drift rate as a polynomial of the specific force in platform axes.
+
+    ``omega_j = sum_k coefficients[k][j] * fX**a1 * fY**a2 * fZ**a3`` (j = X, Y, Z); at rest
+    ``f`` is gravity's reaction, ``|f| = g``, pointing up.
+    """
+
+    rate_unit: RateUnit = Field("rad/s", description="Unit of the drift rate: rad/s or deg/h.")
+    acceleration_unit: AccelerationUnit = Field(
+        "m/s^2",
+        description="Acceleration unit of the coefficients: m/s^2 or g (g = 9.80665 m/s^2 exactly).",
+    )
+    terms: list[DriftTerm] = Field(
+        min_length=1, description="Monomials, each power triple at most once."
+    )
+
+    @field_validator("terms", mode="before")
+    @classmethod
+    def _not_too_many(cls, value: Any, info: ValidationInfo) -> Any:
+        _too_long(value, _limits(info).max_terms, "terms")
+        return value
+
+
+class AccelerationHistory(_Strict):
+    """Specific force at the site in NED (what an accelerometer fixed there reads).
+
+    At rest it is ``(0, 0, -g)``: Down component negative. The samples must cover the output span
+    starting at t = 0.
+    """
+
+    t_s: Samples = Field(description="Strictly increasing sample times, s.")
+    a_n: Samples = Field(description="North component of the specific force, in unit.")
+    a_e: Samples = Field(description="East component of the specific force, in unit.")
+    a_d: Samples = Field(description="Down component of the specific force, in unit.")
+    unit: AccelerationUnit = Field("m/s^2", description="Unit of a_n, a_e, a_d: m/s^2 or g.")
+    interpolation: Literal["linear", "cubic", "previous"] = Field(
+        "linear",
+        description=(
+            "Between samples: linear (piecewise linear), cubic (not-a-knot cubic spline) or "
+            "previous (each sample held until the next)."
+        ),
+    )
+
+    @field_validator("t_s", "a_n", "a_e", "a_d", mode="before")
+    @classmethod
+    def _not_too_many(cls, value: Any, info: ValidationInfo) -> Any:
+        _too_long(value, _limits(info).max_samples, "samples")
+        return value
+
+
+class OutputGrid(_Strict):
+    """Times at which to report the drift: either ``t_end_s`` with ``step_s``, or ``t_s``.
+
+    ``t_end_s``/``step_s``: the grid 0, step, 2 step, ... up to ``t_end_s``, which is included
+    when it is a multiple of the step within rounding (1e-9 relative).
+    """
+
+    t_end_s: float | None = Field(None, gt=0.0, description="Last time of the regular grid, s.")
+    step_s: float | None = Field(None, gt=0.0, description="Step of the regular grid, s.")
+    t_s: Annotated[list[float], Field(min_length=1)] | None = Field(
+        None, description="Explicit strictly increasing times, s, from 0 on."
+    )
+
+    @field_validator("t_s", mode="before")
+    @classmethod
+    def _not_too_many(cls, value: Any, info: ValidationInfo) -> Any:
+        _too_long(value, _limits(info).max_output_points, "output points")
+        return value
+
+
+class PredictionRequest(_Strict):
+    """A drift prediction problem: site, initial attitude, drift model, acceleration, output grid.
+
+    Frames: NED at the site (fixed on the Earth); inertial = NED at t = 0; platform axes X, Y, Z.
+    """
+
+    site: Site
+    attitude: Attitude = Field(default_factory=Attitude)
+    drift: Drift
+    acceleration: AccelerationHistory | None = Field(
+        None, description="Specific-force history; omitted: at rest, (0, 0, -gravity_m_s2)."
+    )
+    gravity_m_s2: float | None = Field(
+        None, ge=0.0, le=100.0,
+        description=(
+            "Local gravity magnitude for the at-rest history, m/s^2; omitted: WGS-84 normal "
+            "gravity (Somigliana, with height correction) at the site."
+        ),
+    )
+    earth_rate_rad_s: float = Field(
+        EARTH_RATE_RAD_S, ge=-1.0e-3, le=1.0e-3,
+        description="Earth rotation rate, rad/s (WGS-84). W = rate (cos lat, 0, -sin lat) in NED.",
+    )
+    output: OutputGrid
+    method: Literal["analytic", "numerical"] = Field(
+        "analytic",
+        description=(
+            "analytic: the paper's interval propagation (closed form per interval); "
+            "numerical: high-order adaptive integration of the full model (reference)."
+        ),
+    )
+    tolerance: float = Field(
+        1e-2, ge=1e-6, le=0.5,
+        description="Analytic method: relative rate error that ends an interval (|dw| / |w|).",
+    )
+    representation: Literal["liouville", "elliptic", "auto"] = Field(
+        "liouville",
+        description=(
+            "Analytic method: per-interval law, liouville (eq. 8, elementary), elliptic (eq. 7) "
+            "or auto (chosen per interval)."
+        ),
+    )
+    compare: bool = Field(
+        False, description="Also run the other method and report the comparison."
+    )
+
+
+def parse_prediction_request(body: bytes, limits: Limits) -> PredictionRequest:
+    """Decode and validate a request body.
+
+    Raises
+    ------
+    InvalidRequest
+        The body is not JSON, not an object, or fails validation.
+    """
+    try:
+        data = orjson.loads(body)
+    except orjson.JSONDecodeError as exc:
+        # orjson's message names the position and reason, never the input: safe to return.
+        raise InvalidRequest.at(("body",), f"invalid JSON: {exc}", "json_invalid") from None
+    if not isinstance(data, dict):
+        raise InvalidRequest.at(("body",), "the body must be a JSON object", "model_type")
+    try:
+        return PredictionRequest.model_validate(data, context={LIMITS_CONTEXT_KEY: limits})
+    except ValidationError as exc:
+        raise InvalidRequest.from_validation_error(exc) from None

@@ -1,0 +1,116 @@
+"""The v1 response documents: a ``Prediction`` and its parts.
+
+The server builds the JSON straight from result arrays (``api_schemas.convert``) for speed; these
+models are its schema in the OpenAPI document and what tests validate responses against.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import BaseModel, Field
+
+__all__ = ["AxisSeries", "Interval", "Comparison", "Prediction", "Health"]
+
+
+class AxisSeries(BaseModel):
+    """A 3-vector time series, one array per axis, aligned with ``t_s``."""
+
+    x: list[float]
+    y: list[float]
+    z: list[float]
+
+
+class Interval(BaseModel):
+    """One interval of the analytic method, on which the rotation axis is held fixed.
+
+    Law of ``nu(t)`` by ``branch``: ``ch`` ``c1 ch^-2(W/2)`` (c0 < 0); ``sh`` ``c1 sh^-2(W/2)``
+    (c0 > 0, c1 > 0); ``sin`` ``|c1| / sin^2(|c1|^(1/2) beta (t - c2) / 2)`` (c0 > 0, c1 < 0);
+    ``rational`` ``2 / (c0 (t - c2)^2)`` (c1 = 0); ``exponential`` (c0 = 0); ``zero`` (no drift);
+    ``elliptic`` (eq. 7). ``W = c1^(1/2) beta (t - c2)``, ``beta = (2 |c0|)^(1/2)``.
+    """
+
+    t_start_s: float = Field(description="Start of the interval, s.")
+    t_end_s: float = Field(description="End of the interval, s.")
+    branch: str = Field(description="Closed-form law used on the interval (see the schema text).")
+    c0: float = Field(description="c0 of y'' = c0 e^y, y = ln nu; 1/(rad s).")
+    c1: float | None = Field(description="c1 of eq. (8), rad/s; null where the branch has none.")
+    c2: float | None = Field(description="c2 of eq. (8), s; null where the branch has none.")
+    axis: list[float] = Field(description="Unit rotation axis [x, y, z] in platform axes.")
+    rotation_angle_rad: float = Field(description="Finite rotation angle over the interval, rad.")
+    nu0_rad_s: float = Field(description="Drift-rate magnitude at the interval start, rad/s.")
+    end_reason: str = Field(
+        description="Why it ended: tolerance, max_length, discontinuity, singularity or end."
+    )
+
+
+class Comparison(BaseModel):
+    """Analytic method against the numerical reference on the same grid."""
+
+    max_projection_deviation: float = Field(
+        description="max_t max_j |w_j - w_j_ref| / max_t nu_ref, platform axes (dimensionless)."
+    )
+    max_inertial_projection_deviation: float = Field(
+        description="The same in inertial axes (dimensionless)."
+    )
+    max_nu_deviation: float = Field(
+        description="max_t |nu - nu_ref| / max_t nu_ref (dimensionless)."
+    )
+    max_drift_angle_deviation_rad: float = Field(
+        description="max_t |phi - phi_ref| (Euclidean norm of the drift-angle vectors), rad."
+    )
+    analytic_wall_time_s: float = Field(description="Wall time of the analytic method, s.")
+    reference_wall_time_s: float = Field(description="Wall time of the numerical reference, s.")
+    analytic_peak_memory_bytes: int = Field(description="Peak traced memory, analytic, bytes.")
+    reference_peak_memory_bytes: int = Field(description="Peak traced memory, reference, bytes.")
+    time_ratio: float = Field(description="reference_wall_time_s / analytic_wall_time_s.")
+    memory_ratio: float = Field(
+        description="reference_peak_memory_bytes / analytic_peak_memory_bytes."
+    )
+
+
+class Prediction(BaseModel):
+    """The drift of the platform on the requested grid.
+
+    Frames: platform axes X, Y, Z; inertial axes = NED at t = 0. Signs: right-handed rotations,
+    the drift rate is the platform's angular velocity relative to inertial space.
+    """
+
+    id: str = Field(
+        description="SHA-256 (hex) of the canonical request: the cache key and the ETag."
+    )
+    method: Literal["analytic", "numerical"]
+    model_version: str = Field(description="Version of the numeric model that computed it.")
+    gravity_m_s2: float | None = Field(
+        description="Gravity magnitude for the at-rest history, m/s^2 (unused with a history)."
+    )
+    t_s: list[float] = Field(description="Output times, s.")
+    nu_rad_s: list[float] = Field(description="Drift-rate magnitude |omega|, rad/s.")
+    omega_platform_rad_s: AxisSeries = Field(
+        description="Drift rate projected on the platform axes X, Y, Z, rad/s."
+    )
+    omega_inertial_rad_s: AxisSeries = Field(
+        description="Drift rate projected on the inertial axes (NED at t = 0), rad/s."
+    )
+    rotation_angle_rad: list[float] = Field(
+        description="Cumulative finite rotation angle, integral of nu from 0 to t, rad."
+    )
+    drift_angle_rad: AxisSeries = Field(
+        description=(
+            "Rotation vector of the platform from its initial inertial attitude, "
+            "C_ip(0)^T C_ip(t), in initial platform axes, rad."
+        )
+    )
+    intervals: list[Interval] = Field(
+        description="Interval table of the analytic method; empty for numerical."
+    )
+    units: dict[str, str] = Field(description="Unit of each numeric field.")
+    comparison: Comparison | None = Field(
+        None, description="Present when the request set compare: analytic against reference."
+    )
+
+
+class Health(BaseModel):
+    """Liveness or readiness."""
+
+    status: Literal["ok", "unavailable"]

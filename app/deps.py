@@ -1,0 +1,20 @@
+"""Dependencies of the routes, as ``Annotated`` aliases."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from fastapi import Depends
+from starlette.requests import Request
+
+from app.service import PredictionService
+
+__all__ = ["ServiceDep"]
+
+
+def get_service(request: Request) -> PredictionService:
+    service: PredictionService = request.app.state.service
+    return service
+
+
+ServiceDep = Annotated[PredictionService, Depends(get_service)]

@@ -1,0 +1,129 @@
+"""Every error leaves the service as problem details (RFC 9457, ``application/problem+json``)."""
+
+from __future__ import annotations
+
+import logging
+from http import HTTPStatus
+from typing import Any
+
+import orjson
+from fastapi import FastAPI
+from fastapi.exceptions import RequestValidationError
+from starlette.exceptions import HTTPException as StarletteHTTPException
+from starlette.requests import Request
+from starlette.responses import Response
+
+from api_schemas import PROBLEM_MEDIA_TYPE, PROBLEM_TYPES, FieldError, InvalidRequest
+
+__all__ = ["ProblemException", "problem_response", "install_error_handlers"]
+
+log = logging.getLogger("gyrodrift.app")
+
+
+class ProblemException(Exception):
+    """An HTTP error to report as problem details.
+
+    Parameters
+    ----------
+    status : int
+    title : str
+    detail : str
+    problem : str, optional
+        Key of ``api_schemas.PROBLEM_TYPES``; ``about:blank`` when omitted.
+    headers : dict, optional
+    """
+
+    def __init__(
+        self,
+        status: int,
+        title: str,
+        detail: str,
+        *,
+        problem: str | None = None,
+        headers: dict[str, str] | None = None,
+    ) -> None:
+        super().__init__(detail)
+        self.status = status
+        self.title = title
+        self.detail = detail
+        self.problem = problem
+        self.headers = headers
+
+
+def problem_response(
+    status: int,
+    detail: str | None = None,
+    *,
+    title: str | None = None,
+    problem: str | None = None,
+    errors: tuple[FieldError, ...] | None = None,
+    error_count: int | None = None,
+    headers: dict[str, str] | None = None,
+) -> Response:
+    body: dict[str, Any] = {
+        "type": PROBLEM_TYPES[problem] if problem else "about:blank",
+        "title": title or HTTPStatus(status).phrase,
+        "status": status,
+    }
+    if detail is not None:
+        body["detail"] = detail
+    if errors is not None:
+        body["errors"] = [e.as_dict() for e in errors]
+        body["error_count"] = error_count if error_count is not None else len(errors)
+    return Response(orjson.dumps(body), status_code=status, media_type=PROBLEM_MEDIA_TYPE, headers=headers)
+
+
+def invalid_request_response(exc: InvalidRequest) -> Response:
+    more = exc.total - len(exc.errors)
+    detail = str(exc) + (f" (and {more} more)" if more > 0 else "")
+    return problem_response(
+        422,
+        detail,
+        title="Invalid request",
+        problem="invalid-request",
+        errors=exc.errors,
+        error_count=exc.total,
+    )
+
+
+async def _on_problem(_: Request, exc: Exception) -> Response:
+    assert isinstance(exc, ProblemException)
+    # An error raised before the body was read leaves the connection unusable for a next request.
+    headers = {"Connection": "close"} if exc.status == 413 else {}
+    headers.update(exc.headers or {})
+    return problem_response(
+        exc.status, exc.detail, title=exc.title, problem=exc.problem, headers=headers
+    )
+
+
+async def _on_invalid_request(_: Request, exc: Exception) -> Response:
+    assert isinstance(exc, InvalidRequest)
+    return invalid_request_response(exc)
+
+
+async def _on_request_validation(_: Request, exc: Exception) -> Response:
+    assert isinstance(exc, RequestValidationError)
+    errors = [
+        FieldError(tuple(e.get("loc", ())), str(e.get("msg", "")), str(e.get("type", "")))
+        for e in exc.errors()
+    ]
+    return invalid_request_response(InvalidRequest(errors))
+
+
+async def _on_http_exception(_: Request, exc: Exception) -> Response:
+    assert isinstance(exc, StarletteHTTPException)
+    detail = exc.detail if isinstance(exc.detail, str) else None
+    return problem_response(exc.status_code, detail, headers=exc.headers)
+
+
+async def _on_unexpected(request: Request, exc: Exception) -> Response:
+    log.exception("unhandled error on %s %s", request.method, request.url.path, exc_info=exc)
+    return problem_response(500, "an unexpected error occurred; it has been logged")
+
+
+def install_error_handlers(app: FastAPI) -> None:
+    app.add_exception_handler(ProblemException, _on_problem)
+    app.add_exception_handler(InvalidRequest, _on_invalid_request)
+    app.add_exception_handler(RequestValidationError, _on_request_validation)
+    app.add_exception_handler(StarletteHTTPException, _on_http_exception)
+    app.add_exception_handler(Exception, _on_unexpected)

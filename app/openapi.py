@@ -1,0 +1,79 @@
+"""The OpenAPI 3.1 document: FastAPI's paths plus the schemas of the raw-body routes.
+
+``predict_drift`` reads its body itself (to stream it under a size limit and parse it off the
+event loop), so FastAPI does not see ``PredictionRequest``; its schemas are added here, with
+``Problem``, under ``components/schemas`` and the same clean names as the response models.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from fastapi import FastAPI
+from fastapi.openapi.utils import get_openapi
+from pydantic.json_schema import models_json_schema
+
+from api_schemas import PredictionRequest, Problem
+
+__all__ = ["build_openapi", "API_DESCRIPTION"]
+
+API_DESCRIPTION = """\
+Drift prediction of a three-axis gyrostabilized platform standing on the Earth, by the closed-form
+interval propagation of the paper (method `analytic`) or by numerical integration of the full
+model (method `numerical`).
+
+**Frames.** `NED`: North-East-Down at the site, fixed on the Earth. Inertial: NED at t = 0.
+Platform: axes X, Y, Z; the initial attitude `C_np(0)` maps platform coordinates to NED, given as
+yaw/pitch/roll (intrinsic z-y'-x'', `C_np = Rz(yaw) Ry(pitch) Rx(roll)`) or a Hamilton unit
+quaternion `[w, x, y, z]` (scalar first) rotating platform to NED.
+
+**Signs.** Right-handed rotations. Specific force is what an accelerometer reads: at rest
+`(0, 0, -g)` in NED. The Earth rate in NED is `W = Omega_E (cos lat, 0, -sin lat)`. The drift rate
+`omega` is the platform's angular velocity relative to inertial space; `drift_angle_rad` is the
+rotation vector of `C_ip(0)^T C_ip(t)`.
+
+**Units.** Every number carries its unit in its name (`_s`, `_deg`, `_rad`, `_rad_s`, `_m_s2`,
+`_m`) or in its description. Drift coefficients are in `rate_unit` (rad/s or deg/h) per
+`acceleration_unit` (m/s^2 or g, g = 9.80665 m/s^2) to the term's total order; they are converted
+to SI once, at the edge. Results are SI.
+
+**Defaults.** height 0 m; attitude aligned with NED; at rest; gravity: WGS-84 normal gravity;
+Earth rate 7.292115e-5 rad/s; method `analytic`, tolerance 1e-2, representation `liouville`.
+
+**Caching.** A prediction's `id` is the SHA-256 of the validated request in canonical SI form
+(with the model version); equal requests written differently share it. Responses carry `ETag` and
+`X-Cache: hit|miss`; `GET /v1/predictions/{id}` honours `If-None-Match`.
+
+**Errors** are problem details (RFC 9457, `application/problem+json`).
+"""
+
+
+def _component_schemas() -> dict[str, Any]:
+    _, top = models_json_schema(
+        [(PredictionRequest, "validation"), (Problem, "validation")],
+        ref_template="#/components/schemas/{model}",
+    )
+    defs: dict[str, Any] = top.get("$defs", {})
+    return defs
+
+
+def build_openapi(app: FastAPI) -> dict[str, Any]:
+    if app.openapi_schema is not None:
+        return app.openapi_schema
+    document = get_openapi(
+        title=app.title,
+        version=app.version,
+        openapi_version=app.openapi_version,
+        summary=app.summary,
+        description=app.description,
+        routes=app.routes,
+        tags=app.openapi_tags,
+        separate_input_output_schemas=app.separate_input_output_schemas,
+    )
+    schemas = document.setdefault("components", {}).setdefault("schemas", {})
+    for name, schema in _component_schemas().items():
+        if name in schemas and schemas[name] != schema:
+            raise RuntimeError(f"two different OpenAPI schemas are named {name!r}")
+        schemas[name] = schema
+    app.openapi_schema = document
+    return document
