@@ -36,11 +36,11 @@ def normal_gravity(latitude_rad: float, height_m: float = 0.0) -> float:
     """
     s2 = np.sin(latitude_rad) ** 2
     c2 = 1.0 - s2
-    gamma0 = (_A_M * _GAMMA_E * c2 + _B_M * _GAMMA_P * s2) / np.sqrt(
-        _A_M**2 * c2 + _B_M**2 * s2
-    )
+    gamma0 = (_A_M * _GAMMA_E * c2 + _B_M * _GAMMA_P * s2) / np.sqrt(_A_M**2 * c2 + _B_M**2 * s2)
     h = height_m
-    correction = 1.0 - 2.0 / _A_M * (1.0 + _F + _M_RATIO - 2.0 * _F * s2) * h + 3.0 * h * h / _A_M**2
+    correction = (
+        1.0 - 2.0 / _A_M * (1.0 + _F + _M_RATIO - 2.0 * _F * s2) * h + 3.0 * h * h / _A_M**2
+    )
     return float(gamma0 * correction)
 
 

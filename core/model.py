@@ -16,8 +16,8 @@ from numpy.typing import ArrayLike, NDArray
 from core.earth import earth_rate_ned, normal_gravity
 from core.errors import InputError
 from core.history import History, compile_history, static_history
-from core.quaternion import cross
 from core.polynomial import CompiledPolynomial, compile_polynomial, compose_jet
+from core.quaternion import cross
 from core.types import PlatformModel
 
 __all__ = ["Problem", "compile_model", "rotate_by_transpose"]

@@ -132,8 +132,16 @@ MULTI_INDICES = [
     np.array([[2, 0, 0], [0, 2, 0], [0, 0, 2], [1, 1, 0], [1, 0, 1], [0, 1, 1]]),
     np.array(
         [
-            [3, 0, 0], [0, 3, 0], [0, 0, 3], [2, 1, 0], [2, 0, 1],
-            [1, 2, 0], [0, 2, 1], [1, 0, 2], [0, 1, 2], [1, 1, 1],
+            [3, 0, 0],
+            [0, 3, 0],
+            [0, 0, 3],
+            [2, 1, 0],
+            [2, 0, 1],
+            [1, 2, 0],
+            [0, 2, 1],
+            [1, 0, 2],
+            [0, 1, 2],
+            [1, 1, 1],
         ]
     ),  # fmt: skip
 ]
@@ -165,7 +173,9 @@ def compile_polynomial(drift: DriftPolynomial) -> CompiledPolynomial:
         raise InputError("drift.powers", "exponents must be non-negative integers")
     powers = powers.astype(np.int64)
     if powers.max() > _MAX_ORDER_SUPPORTED:
-        raise InputError("drift.powers", f"exponents above {_MAX_ORDER_SUPPORTED} are not supported")
+        raise InputError(
+            "drift.powers", f"exponents above {_MAX_ORDER_SUPPORTED} are not supported"
+        )
     unique, inverse = np.unique(powers, axis=0, return_inverse=True)
     merged = np.zeros((unique.shape[0], 3))
     np.add.at(merged, inverse.ravel(), coefficients)

@@ -7,7 +7,12 @@ from numpy.typing import NDArray
 
 __all__ = [
     "cross",
-    "quat_apply", "quat_apply_conj", "quat_mul", "quat_rotvec", "quat_from_axis_angle"]
+    "quat_apply",
+    "quat_apply_conj",
+    "quat_mul",
+    "quat_rotvec",
+    "quat_from_axis_angle",
+]
 
 FloatArray = NDArray[np.float64]
 

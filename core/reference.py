@@ -78,7 +78,9 @@ def solve_reference(
                 rhs, (a, b), y, method="DOP853", rtol=rtol, atol=atol, dense_output=True
             )
             if not sol.success:
-                raise GyrodriftError(f"reference integration failed at t={sol.t[-1]}: {sol.message}")
+                raise GyrodriftError(
+                    f"reference integration failed at t={sol.t[-1]}: {sol.message}"
+                )
             nfev += int(sol.nfev)
             if hi > lo:
                 states[lo:hi] = sol.sol(t_s[lo:hi]).T

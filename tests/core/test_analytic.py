@@ -1,0 +1,174 @@
+"""The analytic interval propagation: exact cases, MODEL.md figures, continuity, degenerate input."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import core
+from core.examples import seed_scenario
+from core.model import compile_model
+
+from .conftest import bias_model
+
+
+def test_bias_only_is_one_exact_interval() -> None:
+    bias = (1.0e-6, -0.8e-6, 0.5e-6)
+    t = np.linspace(0.0, 1e4, 101)
+    sol = core.predict(bias_model(bias), t)
+    nu = np.linalg.norm(bias)
+    assert len(sol.intervals) == 1
+    (iv,) = sol.intervals
+    assert iv.branch == "exponential" and iv.c0 == 0.0 and iv.end_reason == "end"
+    np.testing.assert_allclose(iv.axis, np.array(bias) / nu, rtol=1e-15)
+    np.testing.assert_allclose(sol.nu_rad_s, nu, rtol=1e-15)
+    np.testing.assert_allclose(sol.rotation_angle_rad, nu * t, rtol=1e-14)
+    np.testing.assert_allclose(sol.drift_angle_rad, np.outer(t, bias), rtol=1e-12, atol=1e-22)
+
+
+@pytest.mark.parametrize(
+    ("horizon_s", "tolerance", "model_dev", "model_intervals"),
+    [
+        (1e3, 1e-2, 0.0078, 3),
+        (1e3, 3e-3, 0.0022, 10),
+        (1e4, 1e-2, 0.0076, 26),
+        (1e4, 3e-3, 0.0018, 100),
+    ],
+)
+def test_seed_scenario_within_a_factor_two_of_model_md(
+    horizon_s: float, tolerance: float, model_dev: float, model_intervals: int
+) -> None:
+    """MODEL.md section 5: check every 1 % of the horizon, 1001 output points."""
+    t = np.linspace(0.0, horizon_s, 1001)
+    cmp = core.compare(seed_scenario(), t, tolerance=tolerance)
+    dev = cmp.max_projection_deviation
+    assert dev <= tolerance  # the paper's claim: within 1 % at tolerance 1e-2
+    assert model_dev / 2 <= dev <= 2 * model_dev
+    n = len(cmp.analytic.intervals)
+    assert model_intervals / 2 <= n <= 2 * model_intervals
+    assert cmp.max_nu_deviation <= dev
+    if horizon_s == 1e3 and tolerance == 1e-2:
+        assert [iv.branch for iv in cmp.analytic.intervals] == ["sin"] * 3
+
+
+def test_deviation_shrinks_with_the_tolerance() -> None:
+    t = np.linspace(0.0, 1e3, 1001)
+    devs = [
+        core.compare(seed_scenario(), t, tolerance=e).max_projection_deviation
+        for e in (3e-2, 1e-2, 3e-3, 1e-3)
+    ]
+    assert devs == sorted(devs, reverse=True)
+    assert devs[-1] < 1.5e-3
+
+
+def test_attitude_and_angle_are_continuous_across_interval_ends() -> None:
+    model = seed_scenario()
+    coarse = core.predict(model, np.linspace(0.0, 1e4, 101))
+    ends = np.array([iv.t_end_s for iv in coarse.intervals[:-1]])
+    eps = 1e-6
+    t = np.sort(np.concatenate([[0.0], ends - eps, ends + eps, [1e4]]))
+    sol = core.predict(model, t)
+    # Both runs share the interval table (same horizon, same checks).
+    assert [iv.t_end_s for iv in sol.intervals] == [iv.t_end_s for iv in coarse.intervals]
+    before, after = slice(1, -1, 2), slice(2, -1, 2)
+    nu = sol.nu_rad_s.max()
+    # Across 2e-6 s the angles move by nu * 2e-6 ~ 4e-12 rad; a jump would be far larger.
+    jump_angle = np.abs(sol.rotation_angle_rad[after] - sol.rotation_angle_rad[before])
+    assert np.all(jump_angle < 1.01 * nu * 2 * eps)
+    jump_phi = np.linalg.norm(sol.drift_angle_rad[after] - sol.drift_angle_rad[before], axis=1)
+    assert np.all(jump_phi < 1.01 * nu * 2 * eps)
+    # The rotation angle of each interval adds up to the cumulative one.
+    total = sum(iv.rotation_angle_rad for iv in sol.intervals)
+    assert total == pytest.approx(sol.rotation_angle_rad[-1], rel=1e-13)
+
+
+def test_interval_table_is_consistent() -> None:
+    sol = core.predict(seed_scenario(), np.linspace(0, 1e4, 11), max_interval_s=200.0)
+    ivs = sol.intervals
+    assert ivs[0].t_start_s == 0.0 and ivs[-1].t_end_s == 1e4
+    for a, b in zip(ivs, ivs[1:], strict=False):
+        assert a.t_end_s == b.t_start_s
+    assert all(iv.t_end_s - iv.t_start_s <= 200.0 + 1e-9 for iv in ivs)
+    assert {iv.end_reason for iv in ivs} <= {"tolerance", "max_length", "end"}
+    assert "max_length" in {iv.end_reason for iv in ivs}
+    for iv in ivs:
+        assert np.linalg.norm(iv.axis) == pytest.approx(1.0, rel=1e-15)
+
+
+def _models_degenerate() -> dict[str, core.PlatformModel]:
+    base = seed_scenario()
+    zero = core.DriftPolynomial(np.array([[0, 0, 0]]), np.zeros((1, 3)))
+    return {
+        "zero drift": core.PlatformModel(base.site, base.attitude_np, zero),
+        "pole": core.PlatformModel(core.Site(np.pi / 2), base.attitude_np, base.drift),
+        "south pole": core.PlatformModel(core.Site(-np.pi / 2), base.attitude_np, base.drift),
+        "equator": core.PlatformModel(core.Site(0.0), base.attitude_np, base.drift),
+        "axis aligned": core.PlatformModel(base.site, np.eye(3), base.drift),
+        "no earth rate": core.PlatformModel(
+            base.site, base.attitude_np, base.drift, earth_rate_rad_s=0.0
+        ),
+    }
+
+
+@pytest.mark.parametrize("name", list(_models_degenerate()))
+def test_degenerate_inputs_are_finite_and_close_to_the_reference(name: str) -> None:
+    model = _models_degenerate()[name]
+    t = np.linspace(0.0, 1e4, 201)
+    cmp = core.compare(model, t, tolerance=1e-2)
+    for sol in (cmp.analytic, cmp.reference):
+        for series in (sol.nu_rad_s, sol.omega_platform_rad_s, sol.drift_angle_rad):
+            assert np.all(np.isfinite(series))
+    if name == "zero drift":
+        assert np.all(cmp.analytic.nu_rad_s == 0.0)
+        assert cmp.analytic.intervals[0].branch == "zero"
+        return
+    assert cmp.max_projection_deviation <= 1e-2
+
+
+def test_step_history_ends_intervals_at_its_jumps() -> None:
+    g = core.normal_gravity(np.radians(47.23))
+    t_h = np.array([0.0, 300.0, 650.0, 1000.0])
+    a = np.array([[0, 0, -g], [2.0, 0, -g], [0, -1.0, -g], [0, -1.0, -g]])
+    base = seed_scenario()
+    model = core.PlatformModel(
+        base.site, base.attitude_np, base.drift, core.AccelerationHistory(t_h, a, "previous")
+    )
+    t = np.linspace(0.0, 1e3, 1001)
+    cmp = core.compare(model, t)
+    starts = [iv.t_start_s for iv in cmp.analytic.intervals]
+    assert 300.0 in starts and 650.0 in starts
+    reasons = [iv.end_reason for iv in cmp.analytic.intervals]
+    assert reasons.count("discontinuity") == 2
+    assert cmp.max_projection_deviation <= 1e-2
+
+
+@pytest.mark.parametrize("kind", ["linear", "cubic"])
+def test_moving_histories_stay_within_tolerance(kind: str) -> None:
+    g = core.normal_gravity(np.radians(47.23))
+    t_h = np.linspace(0.0, 1000.0, 41)
+    a = np.stack(
+        [0.5 * g * np.sin(t_h / 90.0), 0.2 * g * np.cos(t_h / 60.0), -g + 0.1 * np.sin(t_h / 30.0)],
+        axis=1,
+    )
+    base = seed_scenario()
+    model = core.PlatformModel(
+        base.site, base.attitude_np, base.drift, core.AccelerationHistory(t_h, a, kind)
+    )
+    cmp = core.compare(model, np.linspace(0.0, 1e3, 1001), tolerance=1e-2)
+    # Each interval ends where the true rate leaves the cone of half-angle 1e-2: the projections
+    # can differ by at most ~tolerance times the rate (plus the refinement slack).
+    assert cmp.max_projection_deviation <= 1.2e-2
+
+
+def test_local_law_matches_the_true_rate_to_second_order() -> None:
+    """Taylor check of the matched coefficients: |nu_true - nu_law| = O(tau^3) at small tau."""
+    from core.analytic import _local_law
+
+    problem = compile_model(seed_scenario())
+    law, axis = _local_law(problem, 0.0, np.eye(3), "liouville")
+    ref = core.predict(seed_scenario(), np.array([0.0, 1.0, 2.0, 4.0, 8.0, 16.0]), "numerical")
+    along = ref.omega_platform_rad_s @ axis  # nu0', nu0'' are the components along the axis
+    nu, _ = law.nu_theta(ref.t_s)
+    err = np.abs(along - nu)[1:]
+    ratios = err[1:] / err[:-1]
+    assert np.all((ratios > 6.0) & (ratios < 10.0))  # 2^3 = 8 for a third-order remainder
