@@ -24,8 +24,8 @@ _M_RATIO = 0.00344978650684  # omega^2 a^2 b / GM
 def normal_gravity(latitude_rad: float, height_m: float = 0.0) -> float:
     """WGS-84 normal gravity magnitude, m/s^2.
 
-    Somigliana's closed formula on the ellipsoid (in its a, b, gamma_e, gamma_p form) with the second-order height correction
-    (NIMA TR8350.2, eqs. 4-1 and 4-3).
+    Somigliana's closed formula on the ellipsoid (in its a, b, gamma_e, gamma_p form) with
+    the second-order height correction (NIMA TR8350.2, eqs. 4-1 and 4-3).
 
     Parameters
     ----------

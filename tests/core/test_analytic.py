@@ -1,4 +1,4 @@
-"""The analytic interval propagation: exact cases, MODEL.md figures, continuity, degenerate input."""
+"""Analytic interval propagation: exact cases, MODEL.md figures, continuity, degenerate input."""
 
 from __future__ import annotations
 
