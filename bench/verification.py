@@ -47,12 +47,29 @@ def peak_bytes(fn: Callable[[], Any]) -> int:
     return peak - base
 
 
-def cost(model: core.PlatformModel, t: np.ndarray, method: str, repeat: int) -> tuple[float, int]:
+def result_bytes(sol: core.DriftSolution) -> int:
+    arrays = (
+        sol.t_s,
+        sol.nu_rad_s,
+        sol.omega_platform_rad_s,
+        sol.omega_inertial_rad_s,
+        sol.rotation_angle_rad,
+        sol.drift_angle_rad,
+    )
+    return sum(a.nbytes for a in arrays if a is not sol.t_s)
+
+
+def cost(
+    model: core.PlatformModel, t: np.ndarray, method: str, repeat: int
+) -> tuple[float, int, int]:
+    """Median wall time, tracemalloc peak, and peak less the result's own arrays (working set)."""
+
     def run() -> core.DriftSolution:
         return core.predict(model, t, method=method)  # type: ignore[arg-type]
 
-    run()  # warm-up: imports, caches
-    return timed(run, repeat), peak_bytes(run)
+    sol = run()  # warm-up: imports, caches
+    peak = peak_bytes(run)
+    return timed(run, repeat), peak, max(peak - result_bytes(sol), 1)
 
 
 def main() -> None:
@@ -84,35 +101,31 @@ def main() -> None:
                 f" {ratio_t:10.2f} {cmp.memory_ratio:14.2f}"
             )
 
-    print("\n2a. Cost against the horizon (1001 output points, tolerance 1e-2)")
-    print(
-        f"{'horizon':>9} {'t_an ms':>9} {'t_ref ms':>9} {'ratio':>6}"
-        f" {'mem_an kB':>10} {'mem_ref kB':>10} {'ratio':>6}"
+    header = (
+        f"{'t_an ms':>9} {'t_ref ms':>9} {'ratio':>6} {'peak_an kB':>11} {'peak_ref kB':>11}"
+        f" {'ratio':>6} {'work_an kB':>11} {'work_ref kB':>11} {'ratio':>6}"
     )
-    for horizon in (1e3, 1e4, 1e5):
-        t = np.linspace(0.0, horizon, 1001)
-        ta, ma = cost(model, t, "analytic", repeat)
-        tr, mr = cost(model, t, "numerical", repeat)
+
+    def row(label: str, t: np.ndarray, r: int) -> None:
+        ta, ma, wa = cost(model, t, "analytic", r)
+        tr, mr, wr = cost(model, t, "numerical", r)
         print(
-            f"{horizon:9.0e} {1e3 * ta:9.2f} {1e3 * tr:9.2f} {tr / ta:6.2f}"
-            f" {ma / 1e3:10.1f} {mr / 1e3:10.1f} {mr / ma:6.2f}"
+            f"{label:>9} {1e3 * ta:9.2f} {1e3 * tr:9.2f} {tr / ta:6.2f}"
+            f" {ma / 1e3:11.1f} {mr / 1e3:11.1f} {mr / ma:6.2f}"
+            f" {wa / 1e3:11.1f} {wr / 1e3:11.1f} {wr / wa:6.2f}"
         )
 
+    print("\n2a. Cost against the horizon (1001 output points, tolerance 1e-2)")
+    print("(peak: tracemalloc peak of the call; work: peak less the result's own arrays)")
+    print(f"{'horizon':>9} " + header)
+    for horizon in (1e3, 1e4, 1e5):
+        row(f"{horizon:.0e}", np.linspace(0.0, horizon, 1001), repeat)
+
     print("\n2b. Cost against the number of output points (horizon 1e3 s, tolerance 1e-2)")
-    print(
-        f"{'points':>9} {'t_an ms':>9} {'t_ref ms':>9} {'ratio':>6}"
-        f" {'mem_an MB':>10} {'mem_ref MB':>10} {'ratio':>6}"
-    )
+    print(f"{'points':>9} " + header)
     sizes = (10**3, 10**4, 10**5) if args.quick else (10**3, 10**4, 10**5, 10**6)
     for n in sizes:
-        t = np.linspace(0.0, 1e3, n)
-        r = max(1, repeat if n <= 10**4 else 3)
-        ta, ma = cost(model, t, "analytic", r)
-        tr, mr = cost(model, t, "numerical", r)
-        print(
-            f"{n:9d} {1e3 * ta:9.2f} {1e3 * tr:9.2f} {tr / ta:6.2f}"
-            f" {ma / 1e6:10.2f} {mr / 1e6:10.2f} {mr / ma:6.2f}"
-        )
+        row(f"{n:d}", np.linspace(0.0, 1e3, n), repeat if n <= 10**4 else 3)
 
 
 if __name__ == "__main__":

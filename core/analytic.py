@@ -18,8 +18,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from core.liouville import liouville_branch, liouville_nu_theta, liouville_singularity
-from core.model import Problem, rotate_by_transpose
-from core.quaternion import quat_apply, quat_from_axis_angle, quat_mul, quat_rotvec
+from core.model import OutputSeries, Problem, chunks, rotate_by_transpose
+from core.quaternion import cross, quat_apply, quat_from_axis_angle, quat_mul, quat_rotvec
 from core.types import DriftSolution, Interval, Representation
 
 __all__ = ["solve_analytic"]
@@ -27,7 +27,7 @@ __all__ = ["solve_analytic"]
 FloatArray = NDArray[np.float64]
 
 _REFINE_POINTS = 16  # sub-points per refinement pass of an interval end
-_REFINE_PASSES = 2  # end located to check_step / 16^2
+_REFINE_PASSES = 1  # then linear interpolation of the miss in a check_step / 16 bracket
 _SINGULARITY_MARGIN = 0.5  # an interval ends by half the time to a blow-up at the latest
 _ELLIPTIC_AUTO_RATIO = 1e-3  # 'auto': eq. (7) where |p / nu| > this * (|r nu| + |h|)
 
@@ -54,11 +54,11 @@ class _Law:
 
 
 def _local_law(
-    problem: Problem, t_k: float, e_k: FloatArray, representation: Representation
+    problem: Problem, t_k: float, parts: FloatArray, representation: Representation
 ) -> tuple[_Law, FloatArray]:
     """Axis and law matched to the true model's derivatives at ``t_k`` (MODEL.md 4.1-4.5)."""
     order = 2 if representation == "liouville" else 3
-    jet = problem.omega_jet(t_k, e_k, order)
+    jet = problem.omega_jet(t_k, parts, order)
     nu0 = float(np.linalg.norm(jet[0]))
     if nu0 == 0.0:
         return _Law(0.0, 0.0, 0.0), np.zeros(3)
@@ -94,22 +94,86 @@ def _dcm(q: FloatArray) -> FloatArray:
     )
 
 
-def _violates(
-    problem: Problem,
-    t_k: float,
-    e_k: FloatArray,
-    c: FloatArray,
-    law: _Law,
-    t: FloatArray,
-    tolerance: float,
-) -> NDArray[np.bool_]:
-    """The paper's check at times ``t``: does the frozen axis miss the true drift rate?"""
-    nu, theta = law.nu_theta(t - t_k)
-    f = rotate_by_transpose(c, theta, problem.b(t, e_k))
-    omega = problem.polynomial(f)
-    err = np.linalg.norm(omega - nu[:, None] * c, axis=1)
-    bad = err > tolerance * np.linalg.norm(omega, axis=1)
-    return np.asarray(bad | ~np.isfinite(err))
+class _Check:
+    """The paper's check ``omega_i / omega_j = const`` on one interval.
+
+    ``miss(t)`` is ``|omega_true - c nu| / |omega_true|`` with ``omega_true`` the true drift
+    rate at the attitude the approximation has propagated to. The specific force seen by the
+    propagated platform is ``Rot(c, theta)^T e_k^T b(t)``; for a static history ``e_k^T b`` is
+    ``[1, cos, sin](rate t) @ basis``, so every vector the check needs is precomputed per
+    interval and a whole grid of checks is a few matrix products.
+    """
+
+    def __init__(
+        self, problem: Problem, t_k: float, parts: FloatArray, axis: FloatArray, law: _Law
+    ) -> None:
+        self.problem = problem
+        self.t_k = t_k
+        self.parts = parts
+        self.axis = axis
+        self.law = law
+        self.static = problem.history.kind == "static"
+        if self.static:
+            basis = parts @ problem.history.values[0]  # (3, 3): rows for 1, cos, sin
+            self.basis = np.concatenate(
+                [basis, cross(np.broadcast_to(axis, basis.shape), basis)], 1
+            )
+            self.basis_along = basis @ axis
+
+    def miss(self, t: FloatArray) -> FloatArray:
+        nu, theta = self.law.nu_theta(t - self.t_k)
+        c = self.axis
+        if self.static:
+            a = self.problem.rate_rad_s * t
+            trig = np.stack([np.ones_like(a), np.cos(a), np.sin(a)], axis=1)
+            both = trig @ self.basis  # e_k^T b and c x (e_k^T b)
+            along = trig @ self.basis_along
+            cos_t, sin_t = np.cos(theta)[:, None], np.sin(theta)[:, None]
+            vers = 2.0 * np.sin(0.5 * theta) ** 2
+            f = cos_t * both[:, :3] - sin_t * both[:, 3:] + (vers * along)[:, None] * c
+        else:
+            f = rotate_by_transpose(c, theta, self.problem.b(t, self.parts))
+        omega = self.problem.polynomial(f)
+        d = omega - nu[:, None] * c
+        with np.errstate(invalid="ignore", divide="ignore"):
+            ratio = np.sqrt(np.einsum("ij,ij->i", d, d) / np.einsum("ij,ij->i", omega, omega))
+        ratio = np.where(np.einsum("ij,ij->i", d, d) == 0.0, 0.0, ratio)
+        return np.where(np.isfinite(ratio), ratio, np.inf)
+
+
+def _end_of_interval(
+    check: _Check, checks: FloatArray, tolerance: float, min_len: float
+) -> float | None:
+    """First time the miss exceeds the tolerance, or ``None`` if every check passes.
+
+    A failed check is bracketed by the last passing one, sub-divided once into
+    ``_REFINE_POINTS`` and the crossing taken by linear interpolation of the miss inside the
+    final bracket (the miss grows convexly, so the interpolated end falls before the true one).
+    """
+    t_k = check.t_k
+    miss = check.miss(checks)
+    bad = miss > tolerance
+    if not np.any(bad):
+        return None
+    first = int(np.argmax(bad))
+    lo, m_lo = (checks[first - 1], miss[first - 1]) if first > 0 else (t_k, 0.0)
+    hi, m_hi = checks[first], miss[first]
+    for _ in range(_REFINE_PASSES):
+        sub = np.linspace(lo, hi, _REFINE_POINTS + 1)[1:-1]
+        m_sub = check.miss(sub)
+        sbad = m_sub > tolerance
+        if np.any(sbad):
+            i = int(np.argmax(sbad))
+            hi, m_hi = sub[i], m_sub[i]
+            if i > 0:
+                lo, m_lo = sub[i - 1], m_sub[i - 1]
+        elif sub.size:
+            lo, m_lo = sub[-1], m_sub[-1]
+    if np.isfinite(m_hi) and m_hi > m_lo:
+        t_end = lo + (tolerance - m_lo) / (m_hi - m_lo) * (hi - lo)
+    else:
+        t_end = lo
+    return float(max(t_end, t_k + min_len))
 
 
 def solve_analytic(
@@ -132,8 +196,8 @@ def solve_analytic(
         Relative miss ``|omega_true - c nu| / |omega_true|`` that ends an interval.
     representation : {"liouville", "elliptic", "auto"}
     check_step_s : float, optional
-        Spacing of the checks (default 1 % of the horizon); a failed check is refined by
-        sub-division down to ``check_step_s / 256``.
+        Spacing of the checks (default 1 % of the horizon); knots of a linear history are
+        checked too. A failed check is refined ``_REFINE_PASSES`` times by sub-division.
     max_interval_s : float, optional
         Longest interval (default: no limit).
 
@@ -153,17 +217,15 @@ def solve_analytic(
 
     intervals: list[Interval] = []
     laws: list[_Law] = []
-    starts: list[float] = []
     quats: list[FloatArray] = []
-    axes: list[FloatArray] = []
     angles0: list[float] = []
 
     t_k = 0.0
     q_k = np.array([1.0, 0.0, 0.0, 0.0])
     angle_k = 0.0
     while True:
-        e_k = _dcm(q_k)
-        law, c = _local_law(problem, t_k, e_k, representation)
+        parts = problem.parts(_dcm(q_k))
+        law, c = _local_law(problem, t_k, parts, representation)
         caps = [(horizon, "end"), (t_k + max_len, "max_length")]
         j = int(np.searchsorted(jumps, t_k, side="right"))
         if j < jumps.size:
@@ -171,30 +233,17 @@ def solve_analytic(
         tau_sing = law.tau_singular
         if math.isfinite(tau_sing):
             caps.append((t_k + max(_SINGULARITY_MARGIN * tau_sing, min_len), "singularity"))
-        t_cap, reason = min(caps)
-        checks = np.append(np.arange(t_k + step, t_cap, step), t_cap)
-        if kinks.size:
-            inside = kinks[(kinks > t_k) & (kinks < t_cap)]
-            checks = np.union1d(checks, inside)
-        t_end = t_cap
-        if horizon > t_k:
-            bad = _violates(problem, t_k, e_k, c, law, checks, tolerance)
-            if np.any(bad):
-                first = int(np.argmax(bad))
-                lo = checks[first - 1] if first > 0 else t_k
-                hi = checks[first]
-                for _ in range(_REFINE_PASSES):
-                    sub = np.linspace(lo, hi, _REFINE_POINTS + 1)[1:]
-                    sbad = _violates(problem, t_k, e_k, c, law, sub, tolerance)
-                    i = int(np.argmax(sbad))
-                    if not sbad[i]:  # rounding: the end point passed this time
-                        lo = hi
-                        break
-                    lo, hi = (sub[i - 1] if i > 0 else lo), sub[i]
-                t_end = lo if lo - t_k >= min_len else min(hi, t_cap)
-                reason = "tolerance" if t_end < t_cap else reason
-        _, theta_end = law.nu_theta(np.array([t_end - t_k]))
-        theta = float(theta_end[0])
+        t_end, reason = min(caps)
+        if t_end > t_k:
+            checks = np.append(np.arange(t_k + step, t_end, step), t_end)
+            if kinks.size:
+                checks = np.union1d(checks, kinks[(kinks > t_k) & (kinks < t_end)])
+            found = _end_of_interval(
+                _Check(problem, t_k, parts, c, law), checks, tolerance, min_len
+            )
+            if found is not None and found < t_end:
+                t_end, reason = found, "tolerance"
+        theta = float(law.nu_theta(np.array([t_end - t_k]))[1][0])
         branch, c1, c2 = liouville_branch(t_k, law.nu0, law.alpha, law.c0)
         elliptic = None
         if law.elliptic is not None:
@@ -217,9 +266,7 @@ def solve_analytic(
             )
         )
         laws.append(law)
-        starts.append(t_k)
         quats.append(q_k)
-        axes.append(c)
         angles0.append(angle_k)
         if t_end >= horizon:
             break
@@ -229,7 +276,7 @@ def solve_analytic(
         angle_k += theta
         t_k = t_end
 
-    return _sample(problem, t_s, intervals, laws, starts, quats, axes, angles0)
+    return _sample(problem, t_s, intervals, laws, quats, angles0)
 
 
 def _sample(
@@ -237,41 +284,49 @@ def _sample(
     t_s: FloatArray,
     intervals: list[Interval],
     laws: list[_Law],
-    starts: list[float],
     quats: list[FloatArray],
-    axes: list[FloatArray],
     angles0: list[float],
 ) -> DriftSolution:
     """Evaluate every interval's closed form on the output grid, vectorized across intervals."""
-    start = np.asarray(starts)
-    idx = np.clip(np.searchsorted(start, t_s, side="right") - 1, 0, start.size - 1)
-    tau = t_s - start[idx]
-    nu = np.empty(t_s.size)
-    theta = np.empty(t_s.size)
+    start = np.array([iv.t_start_s for iv in intervals])
+    axes = np.array([iv.axis for iv in intervals])
+    nu0 = np.array([law.nu0 for law in laws])
+    alpha = np.array([law.alpha for law in laws])
+    c0 = np.array([law.c0 for law in laws])
     elliptic = np.array([law.elliptic is not None for law in laws])
-    if np.any(~elliptic[idx]):
-        sel = ~elliptic[idx]
-        k = idx[sel]
-        nu0 = np.array([law.nu0 for law in laws])[k]
-        alpha = np.array([law.alpha for law in laws])[k]
-        c0 = np.array([law.c0 for law in laws])[k]
-        nu[sel], theta[sel] = liouville_nu_theta(nu0, alpha, c0, tau[sel])
-    for j in np.flatnonzero(elliptic):
-        sel = idx == j
-        if np.any(sel):
-            nu[sel], theta[sel] = laws[j].nu_theta(tau[sel])
-    axis = np.asarray(axes)[idx]
-    q = quat_mul(np.asarray(quats)[idx], quat_from_axis_angle(axis, theta))
-    omega_p = axis * nu[:, None]
-    omega_i = quat_apply(q, omega_p) @ problem.c_np0.T
+    q_start = np.asarray(quats)
+    angle_start = np.asarray(angles0)
+    out = OutputSeries(t_s.size)
+    for part in chunks(0, t_s.size):
+        t = t_s[part]
+        idx = np.clip(np.searchsorted(start, t, side="right") - 1, 0, start.size - 1)
+        tau = t - start[idx]
+        if np.any(elliptic):
+            nu = np.empty(t.size)
+            theta = np.empty(t.size)
+            sel = ~elliptic[idx]
+            k = idx[sel]
+            nu[sel], theta[sel] = liouville_nu_theta(nu0[k], alpha[k], c0[k], tau[sel])
+            for j in np.unique(idx[~sel]):
+                at = idx == j
+                nu[at], theta[at] = laws[j].nu_theta(tau[at])
+        else:
+            nu, theta = liouville_nu_theta(nu0[idx], alpha[idx], c0[idx], tau)
+        axis = axes[idx]
+        q = quat_mul(q_start[idx], quat_from_axis_angle(axis, theta))
+        out.nu[part] = nu
+        out.omega_p[part] = axis * nu[:, None]
+        out.omega_i[part] = quat_apply(q, out.omega_p[part]) @ problem.c_np0.T
+        out.angle[part] = angle_start[idx] + theta
+        out.phi[part] = quat_rotvec(q)
     return DriftSolution(
         method="analytic",
         t_s=t_s,
-        nu_rad_s=nu,
-        omega_platform_rad_s=omega_p,
-        omega_inertial_rad_s=omega_i,
-        rotation_angle_rad=np.asarray(angles0)[idx] + theta,
-        drift_angle_rad=quat_rotvec(q),
+        nu_rad_s=out.nu,
+        omega_platform_rad_s=out.omega_p,
+        omega_inertial_rad_s=out.omega_i,
+        rotation_angle_rad=out.angle,
+        drift_angle_rad=out.phi,
         intervals=tuple(intervals),
         gravity_m_s2=problem.gravity_m_s2,
         stats={"intervals": float(len(intervals))},

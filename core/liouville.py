@@ -37,6 +37,29 @@ _C_COEF = tuple(1.0 / math.factorial(2 * n) for n in range(8))[::-1]
 _S_COEF = tuple(1.0 / math.factorial(2 * n + 1) for n in range(8))[::-1]
 
 
+def _series_terms(x_max: float) -> int:
+    """Fewest terms whose remainder ``x^n / (2n)!`` is below 1e-17 (at most all eight)."""
+    for n in range(1, 8):
+        if x_max**n / math.factorial(2 * n) < 1e-17:
+            return n
+    return 8
+
+
+def _closed_form_scalar(
+    nu0: float, alpha: float, c0: float, q: float, tau: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    k = math.sqrt(abs(q))
+    kt = k * tau
+    if q > 0.0:
+        d = -0.5 * c0 * nu0  # q - alpha^2
+        one_minus = d / (k * (k + abs(alpha))) if alpha >= 0 else 1.0 - alpha / k
+        one_plus = d / (k * (k + abs(alpha))) if alpha < 0 else 1.0 + alpha / k
+        s = 0.5 * (np.exp(-kt) * one_plus + np.exp(kt) * one_minus)
+        return s, np.sinh(kt) / k
+    big_s = np.sin(kt) / k
+    return np.cos(kt) - alpha * big_s, big_s
+
+
 def _pick(v: FloatArray | float, mask: NDArray[np.bool_]) -> FloatArray | float:
     return v[mask] if np.ndim(v) else v  # type: ignore[index]
 
@@ -48,17 +71,24 @@ def liouville_s_S(
     tau = np.asarray(tau, dtype=float)
     q = alpha * alpha - 0.5 * c0 * nu0
     x = q * tau * tau
-    if np.ndim(x) == 0:
-        x = np.full(tau.shape, x)
-    small = np.abs(x) < _SERIES_LIMIT
-    if small.all():  # the physical regime: one Horner pass, no masking
-        c_sum = np.full(x.shape, _C_COEF[0])
-        s_sum = np.full(x.shape, _S_COEF[0])
-        for cc, sc in zip(_C_COEF[1:], _S_COEF[1:], strict=True):
+    scalar = np.ndim(q) == 0
+    x_max = float(np.max(np.abs(x))) if x.size else 0.0
+    if x_max < _SERIES_LIMIT:  # the physical regime: one short Horner pass, no masking
+        terms = _series_terms(x_max)
+        c_sum = _C_COEF[-terms]
+        s_sum = _S_COEF[-terms]
+        for cc, sc in zip(_C_COEF[1 - terms :], _S_COEF[1 - terms :], strict=True):
             c_sum = c_sum * x + cc
             s_sum = s_sum * x + sc
         big_s = tau * s_sum
-        return c_sum - alpha * big_s, big_s
+        return np.asarray(c_sum - alpha * big_s), np.asarray(big_s)
+    if scalar and q != 0.0:
+        # One branch for the whole grid; cosh/sinh(k tau)/k and cos/sin keep full relative
+        # precision for any q != 0 (q == 0 exactly always takes the series above).
+        return _closed_form_scalar(float(nu0), float(alpha), float(c0), float(q), tau)
+    if np.ndim(x) == 0:
+        x = np.full(tau.shape, x)
+    small = np.abs(x) < _SERIES_LIMIT
     s = np.empty(x.shape)
     big_s = np.empty(x.shape)
     if np.any(small):

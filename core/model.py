@@ -20,9 +20,29 @@ from core.polynomial import CompiledPolynomial, compile_polynomial, compose_jet
 from core.quaternion import cross
 from core.types import PlatformModel
 
-__all__ = ["Problem", "compile_model", "rotate_by_transpose"]
+__all__ = ["Problem", "compile_model", "rotate_by_transpose", "chunks", "OutputSeries"]
 
 FloatArray = NDArray[np.float64]
+
+CHUNK_POINTS = 8192
+"""Output grids are sampled this many points at a time, so that a solver's working memory
+stays bounded whatever the grid size (both solvers, so that their costs stay comparable)."""
+
+
+def chunks(lo: int, hi: int) -> list[slice]:
+    """Slices of at most :data:`CHUNK_POINTS` covering ``range(lo, hi)``."""
+    return [slice(i, min(i + CHUNK_POINTS, hi)) for i in range(lo, hi, CHUNK_POINTS)]
+
+
+class OutputSeries:
+    """Preallocated output arrays of a solution on ``n`` points, filled chunk by chunk."""
+
+    def __init__(self, n: int) -> None:
+        self.nu = np.empty(n)
+        self.omega_p = np.empty((n, 3))
+        self.omega_i = np.empty((n, 3))
+        self.angle = np.empty(n)
+        self.phi = np.empty((n, 3))
 
 
 def rotate_by_transpose(axis: FloatArray, angle: FloatArray, v: FloatArray) -> FloatArray:
@@ -67,13 +87,17 @@ class Problem:
     rate_rad_s: float
     n_parts: FloatArray
 
-    def b(self, t: ArrayLike, e_k: FloatArray | None = None) -> FloatArray:
+    def parts(self, e_k: FloatArray) -> FloatArray:
+        """``e_k^T n_parts[i]``: the Earth-rate parts seen from a drifted platform, (3, 3, 3)."""
+        return np.asarray(np.einsum("ji,kjl->kil", e_k, self.n_parts))
+
+    def b(self, t: ArrayLike, parts: FloatArray | None = None) -> FloatArray:
         """Specific force in initial platform axes, ``C_np0^T C_in(t) A(t)``, shape (n, 3).
 
-        With ``e_k`` (a drift rotation, (3, 3)) the result is ``e_k^T b(t)``.
+        With ``parts = self.parts(e_k)`` the result is ``e_k^T b(t)``.
         """
         t = np.atleast_1d(np.asarray(t, dtype=float))
-        parts = self.n_parts if e_k is None else np.einsum("ji,kjl->kil", e_k, self.n_parts)
+        parts = self.n_parts if parts is None else parts
         a = self.rate_rad_s * t
         if self.history.kind == "static":
             u = parts @ self.history.values[0]  # (3, 3): one vector per part
@@ -85,10 +109,10 @@ class Problem:
             + np.sin(a)[:, None] * (acc @ parts[2].T)
         )
 
-    def b_taylor(self, t: float, order: int, e_k: FloatArray | None = None) -> FloatArray:
+    def b_taylor(self, t: float, order: int, parts: FloatArray | None = None) -> FloatArray:
         """Right-sided Taylor coefficients of ``b`` (or ``e_k^T b``) at ``t``, (order + 1, 3)."""
         acc = self.history.taylor(t, order)
-        parts = self.n_parts if e_k is None else np.einsum("ji,kjl->kil", e_k, self.n_parts)
+        parts = self.n_parts if parts is None else parts
         a = self.rate_rad_s * t
         # Taylor coefficients of C_in(t + s): m-th derivative of cos/sin over m!.
         rot = [parts[0] + math.cos(a) * parts[1] + math.sin(a) * parts[2]]
@@ -102,11 +126,11 @@ class Problem:
                 out[n] += rot[m] @ acc[n - m]
         return out
 
-    def omega_jet(self, t: float, e_k: FloatArray, order: int) -> FloatArray:
+    def omega_jet(self, t: float, parts: FloatArray, order: int) -> FloatArray:
         """Taylor coefficients of the true drift rate (platform axes) at ``t``.
 
         The platform's attitude follows the true dynamics ``dE/dt = E [omega x]`` from
-        ``E(t) = e_k``; the recursion runs order by order: ``omega_n`` needs ``f_0..f_n``,
+        ``E(t) = e_k``, given as ``parts = self.parts(e_k)``; the recursion runs order by order: ``omega_n`` needs ``f_0..f_n``,
         which need ``R_0..R_n`` (``R = e_k^T E``), which need ``omega_0..omega_{n-1}``.
 
         Returns
@@ -114,7 +138,7 @@ class Problem:
         ndarray, shape (order + 1, 3)
             ``omega(t + s) = sum_k out[k] s**k``; derivatives are ``k! out[k]``.
         """
-        bk = self.b_taylor(t, order, e_k)  # e_k^T b_n
+        bk = self.b_taylor(t, order, parts)  # e_k^T b_n
         r = [np.eye(3)]
         f = np.zeros((order + 1, 3))
         omega = np.zeros((order + 1, 3))

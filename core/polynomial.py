@@ -8,7 +8,7 @@ a few dozen lines of numpy, while an automatic-differentiation dependency would 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -36,6 +36,18 @@ class CompiledPolynomial:
     powers: NDArray[np.int64]
     coefficients: FloatArray
     max_power: int
+    _derivative_tables: list[tuple[NDArray[np.int64], FloatArray]] = field(
+        default_factory=list, repr=False, compare=False
+    )
+
+    def __post_init__(self) -> None:
+        # For each |beta| = 0..3: exponents a - beta of every term (clipped at 0) and the
+        # binomial weights prod C(a_i, beta_i), zero where beta > a; computed once here.
+        for beta in MULTI_INDICES:
+            expo = self.powers[None, :, :] - beta[:, None, :]  # (r, m, 3)
+            ok = np.all(expo >= 0, axis=2)
+            binom = _BINOM[self.powers[None, :, :], beta[:, None, :]].prod(axis=2)
+            self._derivative_tables.append((np.where(ok[..., None], expo, 0), binom * ok))
 
     def __call__(self, f: ArrayLike) -> FloatArray:
         """Drift rate ``omega`` (..., 3), rad/s, at specific forces ``f`` (..., 3), m/s^2."""
@@ -85,14 +97,9 @@ class CompiledPolynomial:
         for k in range(1, self.max_power + 1):
             table[:, k] = table[:, k - 1] * f0
         out = []
-        for k in range(order + 1):
-            beta = MULTI_INDICES[k]  # (r, 3)
-            expo = self.powers[None, :, :] - beta[:, None, :]  # (r, m, 3)
-            ok = np.all(expo >= 0, axis=2)
-            expo = np.where(ok[..., None], expo, 0)
-            binom = _BINOM[self.powers[None, :, :], beta[:, None, :]].prod(axis=2)
+        for expo, weight in self._derivative_tables[: order + 1]:
             vals = table[0, expo[..., 0]] * table[1, expo[..., 1]] * table[2, expo[..., 2]]
-            out.append(np.asarray((np.where(ok, binom * vals, 0.0)) @ self.coefficients))
+            out.append(np.asarray((weight * vals) @ self.coefficients))
         return out
 
 

@@ -14,7 +14,7 @@ from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 
 from core.errors import GyrodriftError
-from core.model import Problem
+from core.model import OutputSeries, Problem, chunks
 from core.quaternion import quat_apply, quat_apply_conj, quat_rotvec
 from core.types import DriftSolution
 
@@ -66,7 +66,17 @@ def solve_reference(
     edges = np.concatenate([[0.0], breaks, [t_end]])
     rhs = _rhs(problem)
     y = np.array([1.0, 0.0, 0.0, 0.0, 0.0])
-    states = np.empty((t_s.size, 5))
+    out = OutputSeries(t_s.size)
+
+    def fill(part: slice, states: FloatArray) -> None:
+        q = states[:, :4] / np.linalg.norm(states[:, :4], axis=1)[:, None]
+        omega_p = problem.polynomial(quat_apply_conj(q, problem.b(t_s[part])))
+        out.omega_p[part] = omega_p
+        out.nu[part] = np.linalg.norm(omega_p, axis=1)
+        out.omega_i[part] = quat_apply(q, omega_p) @ problem.c_np0.T
+        out.angle[part] = states[:, 4]
+        out.phi[part] = quat_rotvec(q)
+
     nfev = 0
     lo = 0
     for k in range(edges.size - 1):
@@ -82,25 +92,21 @@ def solve_reference(
                     f"reference integration failed at t={sol.t[-1]}: {sol.message}"
                 )
             nfev += int(sol.nfev)
-            if hi > lo:
-                states[lo:hi] = sol.sol(t_s[lo:hi]).T
+            for part in chunks(lo, hi):
+                fill(part, sol.sol(t_s[part]).T)
             y = sol.y[:, -1]
-        elif hi > lo:
-            states[lo:hi] = y
+        else:
+            for part in chunks(lo, hi):
+                fill(part, np.broadcast_to(y, (part.stop - part.start, 5)))
         lo = hi
-    q = states[:, :4] / np.linalg.norm(states[:, :4], axis=1)[:, None]
-    omega_p = problem.polynomial(quat_apply_conj(q, problem.b(t_s)))
-    nu = np.linalg.norm(omega_p, axis=1)
-
-    omega_i = quat_apply(q, omega_p) @ problem.c_np0.T
     return DriftSolution(
         method="numerical",
         t_s=t_s,
-        nu_rad_s=nu,
-        omega_platform_rad_s=omega_p,
-        omega_inertial_rad_s=omega_i,
-        rotation_angle_rad=states[:, 4],
-        drift_angle_rad=quat_rotvec(q),
+        nu_rad_s=out.nu,
+        omega_platform_rad_s=out.omega_p,
+        omega_inertial_rad_s=out.omega_i,
+        rotation_angle_rad=out.angle,
+        drift_angle_rad=out.phi,
         intervals=(),
         gravity_m_s2=problem.gravity_m_s2,
         stats={"nfev": float(nfev), "segments": float(edges.size - 1)},

@@ -165,7 +165,7 @@ def test_local_law_matches_the_true_rate_to_second_order() -> None:
     from core.analytic import _local_law
 
     problem = compile_model(seed_scenario())
-    law, axis = _local_law(problem, 0.0, np.eye(3), "liouville")
+    law, axis = _local_law(problem, 0.0, problem.parts(np.eye(3)), "liouville")
     ref = core.predict(seed_scenario(), np.array([0.0, 1.0, 2.0, 4.0, 8.0, 16.0]), "numerical")
     along = ref.omega_platform_rad_s @ axis  # nu0', nu0'' are the components along the axis
     nu, _ = law.nu_theta(ref.t_s)
