@@ -130,8 +130,9 @@ class Problem:
         """Taylor coefficients of the true drift rate (platform axes) at ``t``.
 
         The platform's attitude follows the true dynamics ``dE/dt = E [omega x]`` from
-        ``E(t) = e_k``, given as ``parts = self.parts(e_k)``; the recursion runs order by order: ``omega_n`` needs ``f_0..f_n``,
-        which need ``R_0..R_n`` (``R = e_k^T E``), which need ``omega_0..omega_{n-1}``.
+        ``E(t) = e_k``, given as ``parts = self.parts(e_k)``. The recursion runs order by
+        order: ``omega_n`` needs ``f_0..f_n``, which need ``R_0..R_n`` (``R = e_k^T E``),
+        which need ``omega_0..omega_{n-1}``.
 
         Returns
         -------
