@@ -18,21 +18,9 @@ __all__ = [
     "dcm_from_quaternion",
     "quaternion_from_dcm",
     "rotvec_from_dcm",
-    "dcm_from_axis_angle",
-    "skew",
 ]
 
 FloatArray = NDArray[np.float64]
-
-
-def skew(v: ArrayLike) -> FloatArray:
-    """Cross-product matrix ``[v x]`` with ``[v x] @ u == cross(v, u)``; shape (..., 3, 3)."""
-    v = np.asarray(v, dtype=float)
-    z = np.zeros(v.shape[:-1])
-    x, y, w = v[..., 0], v[..., 1], v[..., 2]
-    return np.stack(
-        [np.stack([z, -w, y], -1), np.stack([w, z, -x], -1), np.stack([-y, x, z], -1)], -2
-    )
 
 
 def dcm_from_ypr(yaw_rad: float, pitch_rad: float, roll_rad: float) -> FloatArray:
@@ -47,7 +35,7 @@ def dcm_from_ypr(yaw_rad: float, pitch_rad: float, roll_rad: float) -> FloatArra
     rz = np.array([[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]])
     ry = np.array([[cp, 0.0, sp], [0.0, 1.0, 0.0], [-sp, 0.0, cp]])
     rx = np.array([[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]])
-    return rz @ ry @ rx
+    return np.asarray(rz @ ry @ rx)
 
 
 def dcm_from_quaternion(q_wxyz: ArrayLike, *, norm_tolerance: float = 1e-6) -> FloatArray:
@@ -80,16 +68,3 @@ def rotvec_from_dcm(dcm: ArrayLike) -> FloatArray:
     m = np.asarray(dcm, dtype=float)
     out = Rotation.from_matrix(m.reshape(-1, 3, 3)).as_rotvec()
     return np.asarray(out).reshape(m.shape[:-2] + (3,))
-
-
-def dcm_from_axis_angle(axis: ArrayLike, angle_rad: ArrayLike) -> FloatArray:
-    """Rodrigues' rotation about a unit ``axis`` (3,) by ``angle_rad`` (n,), shape (n, 3, 3).
-
-    Written with ``2 sin^2(a/2)`` in place of ``1 - cos a`` so that tiny drift angles keep
-    their precision.
-    """
-    k = skew(np.asarray(axis, dtype=float))
-    a = np.atleast_1d(np.asarray(angle_rad, dtype=float))
-    s = np.sin(a)[:, None, None]
-    v = (2.0 * np.sin(0.5 * a) ** 2)[:, None, None]
-    return np.eye(3) + s * k + v * (k @ k)

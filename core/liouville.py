@@ -75,8 +75,8 @@ def liouville_s_S(
     x_max = float(np.max(np.abs(x))) if x.size else 0.0
     if x_max < _SERIES_LIMIT:  # the physical regime: one short Horner pass, no masking
         terms = _series_terms(x_max)
-        c_sum = _C_COEF[-terms]
-        s_sum = _S_COEF[-terms]
+        c_sum: FloatArray | float = _C_COEF[-terms]
+        s_sum: FloatArray | float = _S_COEF[-terms]
         for cc, sc in zip(_C_COEF[1 - terms :], _S_COEF[1 - terms :], strict=True):
             c_sum = c_sum * x + cc
             s_sum = s_sum * x + sc

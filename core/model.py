@@ -148,7 +148,8 @@ class Problem:
             f[n] = sum((r[m].T @ bk[n - m] for m in range(1, n + 1)), bk[n])
             omega[: n + 1] = compose_jet(expansion, f[: n + 1])
             if n < order:
-                r.append(sum(r[m] @ _skew1(omega[n - m]) for m in range(n + 1)) / (n + 1))
+                turn = sum((r[m] @ _skew1(omega[n - m]) for m in range(1, n + 1)), _skew1(omega[n]))
+                r.append(turn / (n + 1))
         return omega
 
 
