@@ -1,0 +1,40 @@
+"""The tree's layering holds: core imports neither the web layer nor the contract."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+# What each layer may import beyond the standard library and itself.
+ALLOWED = {
+    "core": {"numpy", "scipy", "core"},
+    "api_schemas": {"numpy", "pydantic", "pydantic_core", "orjson", "core", "api_schemas"},
+}
+
+
+def _imports(path: Path) -> set[str]:
+    tree = ast.parse(path.read_text())
+    names: set[str] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            names.update(alias.name.split(".")[0] for alias in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            names.add(node.module.split(".")[0])
+    return names
+
+
+@pytest.mark.parametrize("package", sorted(ALLOWED))
+def test_layer_imports_only_what_it_may(package: str) -> None:
+    import sys
+
+    stdlib = set(sys.stdlib_module_names) | {"__future__"}
+    offenders = {}
+    for path in sorted((ROOT / package).rglob("*.py")):
+        extra = _imports(path) - stdlib - ALLOWED[package]
+        if extra:
+            offenders[str(path.relative_to(ROOT))] = sorted(extra)
+    assert not offenders, f"{package} imports outside its layer: {offenders}"
