@@ -51,9 +51,7 @@ def _closed_form_scalar(
     k = math.sqrt(abs(q))
     kt = k * tau
     if q > 0.0:
-        d = -0.5 * c0 * nu0  # q - alpha^2
-        one_minus = d / (k * (k + abs(alpha))) if alpha >= 0 else 1.0 - alpha / k
-        one_plus = d / (k * (k + abs(alpha))) if alpha < 0 else 1.0 + alpha / k
+        one_minus, one_plus = _one_minus_plus(nu0, alpha, c0, np.asarray(k))
         s = 0.5 * (np.exp(-kt) * one_plus + np.exp(kt) * one_minus)
         return s, np.sinh(kt) / k
     big_s = np.sin(kt) / k
@@ -102,10 +100,7 @@ def liouville_s_S(
         k = np.sqrt(qh)
         a = _pick(alpha, hyp)
         kt = k * tau[hyp]
-        # 1 - a/k and 1 + a/k, the small one of the two through q - a^2 = -c0 nu0 / 2.
-        d = -0.5 * _pick(c0, hyp) * _pick(nu0, hyp)
-        one_minus = np.where(a >= 0, d / (k * (k + np.abs(a))), 1.0 - a / k)
-        one_plus = np.where(a < 0, d / (k * (k + np.abs(a))), 1.0 + a / k)
+        one_minus, one_plus = _one_minus_plus(_pick(nu0, hyp), a, _pick(c0, hyp), k)
         s[hyp] = 0.5 * (np.exp(-kt) * one_plus + np.exp(kt) * one_minus)
         big_s[hyp] = np.sinh(kt) / k
     trig = (~small) & (x < 0)
@@ -120,9 +115,45 @@ def liouville_s_S(
 def liouville_nu_theta(
     nu0: FloatArray | float, alpha: FloatArray | float, c0: FloatArray | float, tau: FloatArray
 ) -> tuple[FloatArray, FloatArray]:
-    """``nu(tau)`` (rad/s) and ``theta(tau) = integral_0^tau nu`` (rad), elementwise."""
-    s, big_s = liouville_s_S(nu0, alpha, c0, tau)
-    return nu0 / (s * s), nu0 * big_s / s
+    """``nu(tau)`` (rad/s) and ``theta(tau) = integral_0^tau nu`` (rad), elementwise.
+
+    Where ``q tau^2`` is large and positive, ``s`` itself may overflow although ``nu`` and
+    ``theta`` do not (the ``ch`` branch decays for ever): there, with ``E = exp(-k tau)``,
+    ``nu = 4 nu0 E^2 / (E^2 A+ + A-)^2`` and ``theta = nu0 (1 - E^2) / (k (E^2 A+ + A-))``,
+    ``A-+ = 1 -+ alpha / k``.
+    """
+    tau = np.asarray(tau, dtype=float)
+    q = alpha * alpha - 0.5 * c0 * nu0
+    hyp = q * tau * tau >= _SERIES_LIMIT
+    if not np.any(hyp):
+        s, big_s = liouville_s_S(nu0, alpha, c0, tau)
+        return nu0 / (s * s), nu0 * big_s / s
+    nu = np.empty(tau.shape)
+    theta = np.empty(tau.shape)
+    rest = ~hyp
+    if np.any(rest):
+        n0 = _pick(nu0, rest)
+        s, big_s = liouville_s_S(n0, _pick(alpha, rest), _pick(c0, rest), tau[rest])
+        nu[rest], theta[rest] = n0 / (s * s), n0 * big_s / s
+    n0, a, qh = _pick(nu0, hyp), _pick(alpha, hyp), _pick(q, hyp)
+    k = np.sqrt(qh)
+    one_minus, one_plus = _one_minus_plus(n0, a, _pick(c0, hyp), k)
+    e2 = np.exp(-2.0 * k * tau[hyp])
+    den = e2 * one_plus + one_minus
+    nu[hyp] = 4.0 * n0 * e2 / (den * den)
+    theta[hyp] = -n0 * np.expm1(-2.0 * k * tau[hyp]) / (k * den)
+    return nu, theta
+
+
+def _one_minus_plus(
+    nu0: FloatArray | float, alpha: FloatArray | float, c0: FloatArray | float, k: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """``1 - alpha/k`` and ``1 + alpha/k``, the small one through ``q - alpha^2 = -c0 nu0/2``."""
+    d = -0.5 * c0 * nu0
+    small = d / (k * (k + np.abs(alpha)))
+    one_minus = np.where(np.asarray(alpha) >= 0, small, 1.0 - alpha / k)
+    one_plus = np.where(np.asarray(alpha) < 0, small, 1.0 + alpha / k)
+    return one_minus, one_plus
 
 
 def liouville_singularity(nu0: float, alpha: float, c0: float) -> float:

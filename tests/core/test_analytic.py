@@ -172,3 +172,23 @@ def test_local_law_matches_the_true_rate_to_second_order() -> None:
     err = np.abs(along - nu)[1:]
     ratios = err[1:] / err[:-1]
     assert np.all((ratios > 6.0) & (ratios < 10.0))  # 2^3 = 8 for a third-order remainder
+
+
+def test_drift_that_starts_at_zero_is_followed() -> None:
+    """X points North, so fX = 0 at t = 0 and the fX-only drift starts from nu0 = 0."""
+    model = core.PlatformModel(
+        core.Site(np.radians(47.23)),
+        np.eye(3),
+        core.DriftPolynomial(np.array([[1, 0, 0]]), np.array([[1e-7, 2e-7, -1e-7]])),
+    )
+    cmp = core.compare(model, np.linspace(0.0, 1e4, 1001))
+    assert cmp.analytic.intervals[0].branch == "zero"
+    assert cmp.analytic.intervals[0].t_end_s > 0.0
+    assert cmp.max_projection_deviation <= 1e-2
+
+
+def test_loose_tolerance_stays_finite() -> None:
+    """Long intervals reach |k tau| >> 1 in the ch branch: no overflow (warnings are errors)."""
+    sol = core.predict(seed_scenario(), np.linspace(0.0, 1e5, 101), tolerance=0.9)
+    assert np.all(np.isfinite(sol.nu_rad_s)) and np.all(np.isfinite(sol.drift_angle_rad))
+    assert np.all(sol.nu_rad_s > 0.0)
