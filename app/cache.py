@@ -68,6 +68,9 @@ class SingleFlight:
     def __len__(self) -> int:
         return len(self._running)
 
+    def running(self, key: str) -> bool:
+        return key in self._running
+
     async def run(self, key: str, compute: Callable[[], Awaitable[bytes]]) -> tuple[bytes, bool]:
         """Result of ``compute`` for ``key``, and whether this call started it."""
         task = self._running.get(key)

@@ -14,6 +14,7 @@ from app.openapi import API_DESCRIPTION, build_openapi
 from app.routers import health, predictions
 from app.service import PredictionService
 from app.settings import Settings
+from app.spool import Spool
 from app.workers import WorkPool
 
 __all__ = ["create_app", "app"]
@@ -26,13 +27,16 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         pool = WorkPool(settings.compute_processes)
+        spool = Spool()
         pool.start()
         try:
             await pool.warm_up()
-            app.state.service = PredictionService(settings, LruByteCache(settings.cache_bytes), pool)
+            cache = LruByteCache(settings.cache_bytes)
+            app.state.service = PredictionService(settings, cache, pool, spool)
             yield
         finally:
             pool.close()
+            spool.close()
 
     app = FastAPI(
         title="gyrodrift",

@@ -37,7 +37,10 @@ class Settings(BaseSettings):
     )
     inline_parse_bytes: int = Field(
         256 * 1024, ge=0,
-        description="bodies up to this size are parsed in a thread, larger ones in a worker process",
+        description=(
+            "bodies and results up to this size pass in memory (bodies parsed in a thread); "
+            "larger ones pass through spool files and are parsed in a worker process"
+        ),
     )
 
     def limits(self) -> Limits:

@@ -104,7 +104,9 @@ async def predict_drift(request: Request, service: ServiceDep) -> Response:
             415, "Unsupported Media Type", "send the request as application/json",
             problem="unsupported-media-type",
         )
-    body = await read_limited_body(request, service.max_body_bytes)
+    body = await read_limited_body(
+        request, service.max_body_bytes, service.spool, service.inline_bytes
+    )
     result = await service.predict(body)
     return _prediction_response(result.key, result.document, result.cache_hit)
 

@@ -1,0 +1,208 @@
+"""Caching by parameter hash: ids, hit/miss, ETag and If-None-Match, single-flight, the LRU."""
+
+from __future__ import annotations
+
+import asyncio
+import copy
+import hashlib
+import math
+from typing import Any
+
+import httpx
+import pytest
+
+from app.cache import LruByteCache, SingleFlight
+
+pytestmark = pytest.mark.anyio
+
+
+def _fresh(seed_request: dict[str, Any], latitude_deg: float) -> dict[str, Any]:
+    """The seed request at another latitude: a key no other test uses."""
+    request = copy.deepcopy(seed_request)
+    request["site"]["latitude_deg"] = latitude_deg
+    request["output"] = {"t_end_s": 100.0, "step_s": 10.0}
+    return request
+
+
+async def _post(api: httpx.AsyncClient, request: dict[str, Any]) -> httpx.Response:
+    response = await api.post("/v1/predictions", json=request)
+    assert response.status_code == 200, response.text
+    return response
+
+
+async def test_second_request_is_a_hit_with_identical_bytes(
+    api: httpx.AsyncClient, seed_request: dict[str, Any]
+) -> None:
+    request = _fresh(seed_request, 11.5)
+    first = await _post(api, request)
+    second = await _post(api, request)
+    assert first.headers["x-cache"] == "miss"
+    assert second.headers["x-cache"] == "hit"
+    assert first.content == second.content
+    key = first.json()["id"]
+    assert len(key) == 64 and int(key, 16) >= 0
+    assert first.headers["etag"] == f'"{key}"'
+    assert first.headers["content-location"] == f"/v1/predictions/{key}"
+
+
+async def test_defaults_written_out_share_the_id(
+    api: httpx.AsyncClient, seed_request: dict[str, Any]
+) -> None:
+    minimal = _fresh(seed_request, 12.5)
+    del minimal["tolerance"], minimal["compare"], minimal["site"]["height_m"]
+    explicit = copy.deepcopy(minimal) | {
+        "tolerance": 0.01,
+        "compare": False,
+        "representation": "liouville",
+        "earth_rate_rad_s": 7.292115e-5,
+        "gravity_m_s2": None,
+        "acceleration": None,
+    }
+    explicit["site"]["height_m"] = 0
+    explicit["drift"] |= {"rate_unit": "rad/s", "acceleration_unit": "m/s^2"}
+    a = await _post(api, minimal)
+    b = await _post(api, explicit)
+    assert a.json()["id"] == b.json()["id"]
+    assert b.headers["x-cache"] == "hit"
+
+
+async def test_reordered_terms_and_regular_vs_explicit_grid_share_the_id(
+    api: httpx.AsyncClient, seed_request: dict[str, Any]
+) -> None:
+    a = _fresh(seed_request, 13.5)
+    b = copy.deepcopy(a)
+    b["drift"]["terms"].reverse()
+    b["output"] = {"t_s": [10.0 * k for k in range(11)]}
+    assert (await _post(api, a)).json()["id"] == (await _post(api, b)).json()["id"]
+
+
+async def test_units_that_convert_equal_share_the_id(
+    api: httpx.AsyncClient, seed_request: dict[str, Any]
+) -> None:
+    si = _fresh(seed_request, 14.5)
+    si["drift"]["terms"] = [{"powers": [0, 0, 0], "coefficients": [1e-6, -8e-7, 5e-7]}]
+    per_deg_h = math.pi / 180 / 3600
+
+    def deg_h(k: float) -> float:
+        # The deg/h value whose conversion at the edge gives back exactly k rad/s.
+        guess = k / per_deg_h
+        for _ in range(64):
+            if guess * per_deg_h == k:
+                return guess
+            guess = math.nextafter(guess, math.inf if guess * per_deg_h < k else -math.inf)
+        pytest.skip(f"no deg/h float converts exactly to {k!r}")
+
+    dh = copy.deepcopy(si)
+    dh["drift"]["rate_unit"] = "deg/h"
+    dh["drift"]["terms"][0]["coefficients"] = [deg_h(k) for k in (1e-6, -8e-7, 5e-7)]
+    assert (await _post(api, si)).json()["id"] == (await _post(api, dh)).json()["id"]
+
+
+async def test_tolerance_does_not_split_numerical_results(
+    api: httpx.AsyncClient, seed_request: dict[str, Any]
+) -> None:
+    a = _fresh(seed_request, 15.5) | {"method": "numerical", "tolerance": 0.01}
+    b = copy.deepcopy(a) | {"tolerance": 0.003, "representation": "auto"}
+    c = copy.deepcopy(a) | {"method": "analytic"}
+    d = copy.deepcopy(c) | {"tolerance": 0.003}
+    ids = [(await _post(api, r)).json()["id"] for r in (a, b, c, d)]
+    assert ids[0] == ids[1]
+    assert len({ids[0], ids[2], ids[3]}) == 3
+
+
+async def test_id_is_sha256_hex_and_changes_with_any_input(
+    api: httpx.AsyncClient, seed_request: dict[str, Any]
+) -> None:
+    base = _fresh(seed_request, 16.5)
+    variants = [copy.deepcopy(base) for _ in range(4)]
+    variants[1]["site"]["height_m"] = 1.0
+    variants[2]["attitude"]["yaw_deg"] = 30.000001
+    variants[3]["earth_rate_rad_s"] = 7.2921e-5
+    ids = [(await _post(api, r)).json()["id"] for r in variants]
+    assert len(set(ids)) == 4
+    assert all(len(i) == len(hashlib.sha256().hexdigest()) for i in ids)
+
+
+async def test_get_by_id_and_if_none_match(api: httpx.AsyncClient, seed_request: dict[str, Any]) -> None:
+    posted = await _post(api, _fresh(seed_request, 17.5))
+    key = posted.json()["id"]
+    got = await api.get(f"/v1/predictions/{key}")
+    assert got.status_code == 200
+    assert got.content == posted.content
+    assert got.headers["etag"] == f'"{key}"'
+    assert got.headers["x-cache"] == "hit"
+    for header in (f'"{key}"', key, f'W/"{key}"', f'"other", "{key}"', "*"):
+        not_modified = await api.get(f"/v1/predictions/{key}", headers={"If-None-Match": header})
+        assert not_modified.status_code == 304, header
+        assert not_modified.content == b""
+        assert not_modified.headers["etag"] == f'"{key}"'
+    other = await api.get(f"/v1/predictions/{key}", headers={"If-None-Match": '"abc"'})
+    assert other.status_code == 200
+
+
+async def test_unknown_id_is_404_problem(api: httpx.AsyncClient) -> None:
+    for key in ("0" * 64, "not-a-hash", "x" * 5000):
+        response = await api.get(f"/v1/predictions/{key}")
+        assert response.status_code == 404
+        assert response.headers["content-type"] == "application/problem+json"
+        problem = response.json()
+        assert problem["status"] == 404 and problem["title"]
+        assert "x" * 100 not in response.text
+
+
+async def test_identical_concurrent_requests_compute_once(
+    api: httpx.AsyncClient, seed_request: dict[str, Any]
+) -> None:
+    service = api.app.state.service  # type: ignore[attr-defined]
+    request = _fresh(seed_request, 18.5)
+    request["output"] = {"t_end_s": 1000.0, "step_s": 1.0}
+    before = service.computations
+    responses = await asyncio.gather(*(api.post("/v1/predictions", json=request) for _ in range(8)))
+    assert {r.status_code for r in responses} == {200}
+    assert len({r.content for r in responses}) == 1
+    assert service.computations - before == 1
+    assert len(service.flights) == 0
+
+
+async def test_lru_is_bounded_in_bytes_and_evicts_least_recent() -> None:
+    cache = LruByteCache(max_bytes=10)
+    await cache.put("a", b"1234")
+    await cache.put("b", b"5678")
+    assert await cache.get("a") == b"1234"  # a is now the most recent
+    await cache.put("c", b"90ab")  # 12 bytes > 10: evicts b
+    assert await cache.get("b") is None
+    assert await cache.get("a") == b"1234" and await cache.get("c") == b"90ab"
+    assert cache.size_bytes == 8 and len(cache) == 2
+    await cache.put("huge", b"x" * 11)  # larger than the bound: not stored, nothing evicted
+    assert await cache.get("huge") is None and len(cache) == 2
+    await cache.put("a", b"12")  # replacing a value re-counts its size
+    assert cache.size_bytes == 6
+
+
+async def test_single_flight_shares_results_and_errors() -> None:
+    flights = SingleFlight()
+    started = 0
+    gate = asyncio.Event()
+
+    async def compute() -> bytes:
+        nonlocal started
+        started += 1
+        await gate.wait()
+        return b"result"
+
+    waiters = [asyncio.ensure_future(flights.run("k", compute)) for _ in range(5)]
+    await asyncio.sleep(0)
+    waiters[0].cancel()  # one caller leaving does not cancel the computation for the others
+    gate.set()
+    results = await asyncio.gather(*waiters[1:])
+    assert started == 1
+    assert [r[0] for r in results] == [b"result"] * 4
+    assert [r[1] for r in results] == [False] * 4  # the leader was the cancelled one
+    assert len(flights) == 0
+
+    async def fail() -> bytes:
+        raise ValueError("boom")
+
+    for _ in range(2):  # a failure is not remembered
+        with pytest.raises(ValueError, match="boom"):
+            await flights.run("k", fail)
