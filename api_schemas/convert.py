@@ -99,14 +99,20 @@ def _output_times(req: PredictionRequest, limits: Limits) -> FloatArray:
     loc = ("body", "output")
     regular = out.t_end_s is not None or out.step_s is not None
     if regular and out.t_s is not None:
-        raise InvalidRequest.at(loc, "give either t_end_s with step_s, or t_s, not both", "output_form")
+        raise InvalidRequest.at(
+            loc, "give either t_end_s with step_s, or t_s, not both", "output_form"
+        )
     if out.t_s is not None:
         t = np.asarray(out.t_s, dtype=np.float64)
         if t[0] < 0.0:
-            raise InvalidRequest.at((*loc, "t_s", 0), "output times start at 0 or later", "negative_time")
+            raise InvalidRequest.at(
+                (*loc, "t_s", 0), "output times start at 0 or later", "negative_time"
+            )
         bad = _strictly_increasing(t)
         if bad is not None:
-            raise InvalidRequest.at((*loc, "t_s", bad), "times must be strictly increasing", "not_increasing")
+            raise InvalidRequest.at(
+                (*loc, "t_s", bad), "times must be strictly increasing", "not_increasing"
+            )
     elif out.t_end_s is not None and out.step_s is not None:
         if out.t_end_s > limits.max_horizon_s:
             raise InvalidRequest.at(
@@ -114,13 +120,15 @@ def _output_times(req: PredictionRequest, limits: Limits) -> FloatArray:
             )
         t = output_grid(out.t_end_s, out.step_s, limits.max_output_points)
     else:
-        missing = "step_s" if out.t_end_s is not None else "t_end_s" if out.step_s is not None else "t_s"
-        raise InvalidRequest.at(
-            (*loc, missing), "give t_end_s with step_s, or t_s", "missing"
+        missing = (
+            "step_s" if out.t_end_s is not None else "t_end_s" if out.step_s is not None else "t_s"
         )
+        raise InvalidRequest.at((*loc, missing), "give t_end_s with step_s, or t_s", "missing")
     if t[-1] > limits.max_horizon_s:
         raise InvalidRequest.at(
-            (*loc, "t_s", len(t) - 1), f"at most {limits.max_horizon_s:g} s allowed", "horizon_too_long"
+            (*loc, "t_s", len(t) - 1),
+            f"at most {limits.max_horizon_s:g} s allowed",
+            "horizon_too_long",
         )
     return t
 
@@ -132,8 +140,8 @@ def _attitude_np(req: PredictionRequest) -> FloatArray:
         if angles_given:
             raise InvalidRequest.at(
                 ("body", "attitude"),
-                f"give either yaw/pitch/roll or quaternion, not both ({', '.join(sorted(angles_given))} "
-                "given with quaternion)",
+                "give either yaw/pitch/roll or quaternion, not both "
+                f"({', '.join(sorted(angles_given))} given with quaternion)",
                 "attitude_form",
             )
         return np.asarray(core.dcm_from_quaternion(np.asarray(att.quaternion)), dtype=np.float64)
@@ -173,14 +181,20 @@ def _history(req: PredictionRequest, t_out: FloatArray) -> core.AccelerationHist
     for name in ("a_n", "a_e", "a_d"):
         if len(getattr(acc, name)) != n:
             raise InvalidRequest.at(
-                (*loc, name), f"has {len(getattr(acc, name))} samples but t_s has {n}", "length_mismatch"
+                (*loc, name),
+                f"has {len(getattr(acc, name))} samples but t_s has {n}",
+                "length_mismatch",
             )
     t = np.asarray(acc.t_s, dtype=np.float64)
     if np.abs(t).max() > MAX_HISTORY_TIME_S:
-        raise InvalidRequest.at((*loc, "t_s"), f"times beyond +-{MAX_HISTORY_TIME_S:g} s", "out_of_range")
+        raise InvalidRequest.at(
+            (*loc, "t_s"), f"times beyond +-{MAX_HISTORY_TIME_S:g} s", "out_of_range"
+        )
     bad = _strictly_increasing(t)
     if bad is not None:
-        raise InvalidRequest.at((*loc, "t_s", bad), "times must be strictly increasing", "not_increasing")
+        raise InvalidRequest.at(
+            (*loc, "t_s", bad), "times must be strictly increasing", "not_increasing"
+        )
     if t[0] > 0.0 or t[-1] < t_out[-1]:
         raise InvalidRequest.at(
             (*loc, "t_s"),
@@ -192,9 +206,13 @@ def _history(req: PredictionRequest, t_out: FloatArray) -> core.AccelerationHist
     f *= M_S2_PER_ACCELERATION_UNIT[acc.unit]
     if np.abs(f).max() > MAX_SPECIFIC_FORCE_M_S2:
         raise InvalidRequest.at(
-            loc, f"specific force components beyond +-{MAX_SPECIFIC_FORCE_M_S2:g} m/s^2", "out_of_range"
+            loc,
+            f"specific force components beyond +-{MAX_SPECIFIC_FORCE_M_S2:g} m/s^2",
+            "out_of_range",
         )
-    return core.AccelerationHistory(t_s=t, specific_force_ned_m_s2=f, interpolation=acc.interpolation)
+    return core.AccelerationHistory(
+        t_s=t, specific_force_ned_m_s2=f, interpolation=acc.interpolation
+    )
 
 
 def _cache_key(canonical: dict[str, Any]) -> str:

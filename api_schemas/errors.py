@@ -75,8 +75,7 @@ class InvalidRequest(ValueError):
         """Pydantic's errors, without their inputs (which may be megabytes), under ``body``."""
         raw = exc.errors(include_url=False, include_context=False, include_input=False)
         errors = [
-            FieldError(("body", *e["loc"]), e["msg"], e["type"])
-            for e in raw[:MAX_REPORTED_ERRORS]
+            FieldError(("body", *e["loc"]), e["msg"], e["type"]) for e in raw[:MAX_REPORTED_ERRORS]
         ]
         return cls(errors, total=exc.error_count())
 

@@ -45,7 +45,8 @@ def _too_long(value: Any, limit: int, what: str) -> None:
     # Runs before item validation so a list far over the limit is not validated item by item.
     if isinstance(value, list) and len(value) > limit:
         raise PydanticCustomError(
-            "too_long", "at most {limit} {what} allowed, got {count}",
+            "too_long",
+            "at most {limit} {what} allowed, got {count}",
             {"limit": limit, "what": what, "count": len(value)},
         )
 
@@ -67,7 +68,9 @@ class Site(_Strict):
         ge=-90.0, le=90.0, description="Geodetic (WGS-84) latitude, deg, north positive."
     )
     height_m: float = Field(
-        0.0, ge=-1.0e4, le=1.0e5,
+        0.0,
+        ge=-1.0e4,
+        le=1.0e5,
         description="Height above the WGS-84 ellipsoid, m. Only affects the default gravity.",
     )
 
@@ -125,7 +128,8 @@ class DriftTerm(_Strict):
         limit = _limits(info).max_polynomial_order
         if sum(powers) > limit:
             raise PydanticCustomError(
-                "order_too_high", "total order {order} is above the limit {limit}",
+                "order_too_high",
+                "total order {order} is above the limit {limit}",
                 {"order": sum(powers), "limit": limit},
             )
         return powers
@@ -141,7 +145,7 @@ class Drift(_Strict):
     rate_unit: RateUnit = Field("rad/s", description="Unit of the drift rate: rad/s or deg/h.")
     acceleration_unit: AccelerationUnit = Field(
         "m/s^2",
-        description="Acceleration unit of the coefficients: m/s^2 or g (g = 9.80665 m/s^2 exactly).",
+        description="Acceleration unit of the coefficients: m/s^2 or g (g = 9.80665 m/s^2).",
     )
     terms: list[DriftTerm] = Field(
         min_length=1, description="Monomials, each power triple at most once."
@@ -214,14 +218,18 @@ class PredictionRequest(_Strict):
         None, description="Specific-force history; omitted: at rest, (0, 0, -gravity_m_s2)."
     )
     gravity_m_s2: float | None = Field(
-        None, ge=0.0, le=100.0,
+        None,
+        ge=0.0,
+        le=100.0,
         description=(
             "Local gravity magnitude for the at-rest history, m/s^2; omitted: WGS-84 normal "
             "gravity (Somigliana, with height correction) at the site."
         ),
     )
     earth_rate_rad_s: float = Field(
-        EARTH_RATE_RAD_S, ge=-1.0e-3, le=1.0e-3,
+        EARTH_RATE_RAD_S,
+        ge=-1.0e-3,
+        le=1.0e-3,
         description="Earth rotation rate, rad/s (WGS-84). W = rate (cos lat, 0, -sin lat) in NED.",
     )
     output: OutputGrid
@@ -233,7 +241,9 @@ class PredictionRequest(_Strict):
         ),
     )
     tolerance: float = Field(
-        1e-2, ge=1e-6, le=0.5,
+        1e-2,
+        ge=1e-6,
+        le=0.5,
         description="Analytic method: relative rate error that ends an interval (|dw| / |w|).",
     )
     representation: Literal["liouville", "elliptic", "auto"] = Field(
@@ -243,9 +253,7 @@ class PredictionRequest(_Strict):
             "or auto (chosen per interval)."
         ),
     )
-    compare: bool = Field(
-        False, description="Also run the other method and report the comparison."
-    )
+    compare: bool = Field(False, description="Also run the other method and report the comparison.")
 
 
 def parse_prediction_request(body: bytes, limits: Limits) -> PredictionRequest:

@@ -1,4 +1,4 @@
-"""``python -m app``: serve ``app.main:app`` with host, port, workers and log level from settings."""
+"""``python -m app``: serve ``app.main:app`` with host, port, workers, log level from settings."""
 
 from __future__ import annotations
 

@@ -86,7 +86,9 @@ def _solve(request: CoreRequest) -> bytes:
     return encode_prediction(request.key, solution)
 
 
-def solve(request: CoreRequest | SpooledRequest, spill_path: str, spill_bytes: int) -> bytes | Spilled:
+def solve(
+    request: CoreRequest | SpooledRequest, spill_path: str, spill_bytes: int
+) -> bytes | Spilled:
     """The ``Prediction`` document; written to ``spill_path`` if longer than ``spill_bytes``."""
     try:
         if isinstance(request, SpooledRequest):

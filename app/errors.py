@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+from collections.abc import Mapping
 from http import HTTPStatus
 from typing import Any
 
@@ -58,7 +59,7 @@ def problem_response(
     problem: str | None = None,
     errors: tuple[FieldError, ...] | None = None,
     error_count: int | None = None,
-    headers: dict[str, str] | None = None,
+    headers: Mapping[str, str] | None = None,
 ) -> Response:
     body: dict[str, Any] = {
         "type": PROBLEM_TYPES[problem] if problem else "about:blank",
@@ -70,7 +71,9 @@ def problem_response(
     if errors is not None:
         body["errors"] = [e.as_dict() for e in errors]
         body["error_count"] = error_count if error_count is not None else len(errors)
-    return Response(orjson.dumps(body), status_code=status, media_type=PROBLEM_MEDIA_TYPE, headers=headers)
+    return Response(
+        orjson.dumps(body), status_code=status, media_type=PROBLEM_MEDIA_TYPE, headers=headers
+    )
 
 
 def invalid_request_response(exc: InvalidRequest) -> Response:

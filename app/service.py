@@ -75,7 +75,9 @@ class PredictionService:
                 self.computations += 1
                 result = await self.pool.run(compute.solve, job, str(spill), self.inline_bytes)
                 if isinstance(result, compute.Spilled):
-                    result = await self.pool.run_in_thread(read_whole_file, result.path, result.size)
+                    result = await self.pool.run_in_thread(
+                        read_whole_file, result.path, result.size
+                    )
                 document = result
                 await self.cache.put(job.key, document)
             return document

@@ -36,7 +36,8 @@ class Settings(BaseSettings):
         2, ge=0, description="worker processes for parsing and numerics; 0: threads of the server"
     )
     inline_parse_bytes: int = Field(
-        256 * 1024, ge=0,
+        256 * 1024,
+        ge=0,
         description=(
             "bodies and results up to this size pass in memory (bodies parsed in a thread); "
             "larger ones pass through spool files and are parsed in a worker process"

@@ -53,7 +53,9 @@ def _is_json(content_type: str | None) -> bool:
     if content_type is None:
         return True
     media = content_type.split(";", 1)[0].strip().lower()
-    return media == "application/json" or (media.startswith("application/") and media.endswith("+json"))
+    return media == "application/json" or (
+        media.startswith("application/") and media.endswith("+json")
+    )
 
 
 def _etag(key: str) -> str:
@@ -98,10 +100,12 @@ def _prediction_response(key: str, document: bytes, cache_hit: bool) -> Response
     openapi_extra={"requestBody": _REQUEST_BODY},
 )
 async def predict_drift(request: Request, service: ServiceDep) -> Response:
-    """Predict the drift of the platform over the output grid; results are cached by the hash of the validated request (its id)."""
+    """Predict the platform drift over the output grid (cached by the request's hash, its id)."""
     if not _is_json(request.headers.get("content-type")):
         raise ProblemException(
-            415, "Unsupported Media Type", "send the request as application/json",
+            415,
+            "Unsupported Media Type",
+            "send the request as application/json",
             problem="unsupported-media-type",
         )
     body = await read_limited_body(

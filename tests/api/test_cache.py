@@ -123,7 +123,9 @@ async def test_id_is_sha256_hex_and_changes_with_any_input(
     assert all(len(i) == len(hashlib.sha256().hexdigest()) for i in ids)
 
 
-async def test_get_by_id_and_if_none_match(api: httpx.AsyncClient, seed_request: dict[str, Any]) -> None:
+async def test_get_by_id_and_if_none_match(
+    api: httpx.AsyncClient, seed_request: dict[str, Any]
+) -> None:
     posted = await _post(api, _fresh(seed_request, 17.5))
     key = posted.json()["id"]
     got = await api.get(f"/v1/predictions/{key}")

@@ -61,63 +61,244 @@ def _dup_term(request: dict[str, Any]) -> None:
 
 # (case id, mutation of the seed request, expected loc of the first error, expected type)
 CASES: list[tuple[str, Mutation, list[Any], str]] = [
-    ("latitude too high", _set("site.latitude_deg", 90.5), ["body", "site", "latitude_deg"], "less_than_equal"),
+    (
+        "latitude too high",
+        _set("site.latitude_deg", 90.5),
+        ["body", "site", "latitude_deg"],
+        "less_than_equal",
+    ),
     ("latitude missing", _delete("site.latitude_deg"), ["body", "site", "latitude_deg"], "missing"),
-    ("latitude as string", _set("site.latitude_deg", "47.2"), ["body", "site", "latitude_deg"], "float_type"),
-    ("latitude as bool", _set("site.latitude_deg", True), ["body", "site", "latitude_deg"], "float_type"),
-    ("latitude null", _set("site.latitude_deg", None), ["body", "site", "latitude_deg"], "float_type"),
+    (
+        "latitude as string",
+        _set("site.latitude_deg", "47.2"),
+        ["body", "site", "latitude_deg"],
+        "float_type",
+    ),
+    (
+        "latitude as bool",
+        _set("site.latitude_deg", True),
+        ["body", "site", "latitude_deg"],
+        "float_type",
+    ),
+    (
+        "latitude null",
+        _set("site.latitude_deg", None),
+        ["body", "site", "latitude_deg"],
+        "float_type",
+    ),
     ("height absurd", _set("site.height_m", 1e9), ["body", "site", "height_m"], "less_than_equal"),
-    ("unknown field", _set("site.longitude_deg", 1.0), ["body", "site", "longitude_deg"], "extra_forbidden"),
+    (
+        "unknown field",
+        _set("site.longitude_deg", 1.0),
+        ["body", "site", "longitude_deg"],
+        "extra_forbidden",
+    ),
     ("site not an object", _set("site", [1, 2]), ["body", "site"], "model_type"),
-    ("both attitude forms", _set("attitude.quaternion", [1.0, 0.0, 0.0, 0.0]), ["body", "attitude"], "attitude_form"),
-    ("quaternion not unit", _set("attitude", {"quaternion": [1.0, 0.01, 0.0, 0.0]}), ["body", "attitude", "quaternion"], "quaternion_norm"),
-    ("quaternion 3 long", _set("attitude", {"quaternion": [1.0, 0.0, 0.0]}), ["body", "attitude", "quaternion"], "too_short"),
-    ("quaternion zero", _set("attitude", {"quaternion": [0.0, 0.0, 0.0, 0.0]}), ["body", "attitude", "quaternion"], "quaternion_norm"),
-    ("yaw absurd", _set("attitude.yaw_deg", 1e6), ["body", "attitude", "yaw_deg"], "less_than_equal"),
-    ("bad rate unit", _set("drift.rate_unit", "deg/s"), ["body", "drift", "rate_unit"], "literal_error"),
-    ("bad acceleration unit", _set("drift.acceleration_unit", "G"), ["body", "drift", "acceleration_unit"], "literal_error"),
+    (
+        "both attitude forms",
+        _set("attitude.quaternion", [1.0, 0.0, 0.0, 0.0]),
+        ["body", "attitude"],
+        "attitude_form",
+    ),
+    (
+        "quaternion not unit",
+        _set("attitude", {"quaternion": [1.0, 0.01, 0.0, 0.0]}),
+        ["body", "attitude", "quaternion"],
+        "quaternion_norm",
+    ),
+    (
+        "quaternion 3 long",
+        _set("attitude", {"quaternion": [1.0, 0.0, 0.0]}),
+        ["body", "attitude", "quaternion"],
+        "too_short",
+    ),
+    (
+        "quaternion zero",
+        _set("attitude", {"quaternion": [0.0, 0.0, 0.0, 0.0]}),
+        ["body", "attitude", "quaternion"],
+        "quaternion_norm",
+    ),
+    (
+        "yaw absurd",
+        _set("attitude.yaw_deg", 1e6),
+        ["body", "attitude", "yaw_deg"],
+        "less_than_equal",
+    ),
+    (
+        "bad rate unit",
+        _set("drift.rate_unit", "deg/s"),
+        ["body", "drift", "rate_unit"],
+        "literal_error",
+    ),
+    (
+        "bad acceleration unit",
+        _set("drift.acceleration_unit", "G"),
+        ["body", "drift", "acceleration_unit"],
+        "literal_error",
+    ),
     ("no terms", _set("drift.terms", []), ["body", "drift", "terms"], "too_short"),
-    ("negative power", _set("drift.terms.1.powers", [-1, 0, 0]), ["body", "drift", "terms", 1, "powers", 0], "greater_than_equal"),
-    ("fractional power", _set("drift.terms.1.powers", [0.5, 0, 0]), ["body", "drift", "terms", 1, "powers", 0], "int_type"),
-    ("two powers", _set("drift.terms.1.powers", [1, 0]), ["body", "drift", "terms", 1, "powers"], "too_short"),
-    ("order above limit", _set("drift.terms.1.powers", [3, 2, 2]), ["body", "drift", "terms", 1, "powers"], "order_too_high"),
+    (
+        "negative power",
+        _set("drift.terms.1.powers", [-1, 0, 0]),
+        ["body", "drift", "terms", 1, "powers", 0],
+        "greater_than_equal",
+    ),
+    (
+        "fractional power",
+        _set("drift.terms.1.powers", [0.5, 0, 0]),
+        ["body", "drift", "terms", 1, "powers", 0],
+        "int_type",
+    ),
+    (
+        "two powers",
+        _set("drift.terms.1.powers", [1, 0]),
+        ["body", "drift", "terms", 1, "powers"],
+        "too_short",
+    ),
+    (
+        "order above limit",
+        _set("drift.terms.1.powers", [3, 2, 2]),
+        ["body", "drift", "terms", 1, "powers"],
+        "order_too_high",
+    ),
     ("duplicate powers", _dup_term, ["body", "drift", "terms", 6, "powers"], "duplicate_powers"),
-    ("two coefficients", _set("drift.terms.0.coefficients", [1e-6, 0.0]), ["body", "drift", "terms", 0, "coefficients"], "too_short"),
-    ("string coefficient", _set("drift.terms.0.coefficients", [1e-6, "0", 0.0]), ["body", "drift", "terms", 0, "coefficients", 1], "float_type"),
+    (
+        "two coefficients",
+        _set("drift.terms.0.coefficients", [1e-6, 0.0]),
+        ["body", "drift", "terms", 0, "coefficients"],
+        "too_short",
+    ),
+    (
+        "string coefficient",
+        _set("drift.terms.0.coefficients", [1e-6, "0", 0.0]),
+        ["body", "drift", "terms", 0, "coefficients", 1],
+        "float_type",
+    ),
     ("output missing", _delete("output"), ["body", "output"], "missing"),
     ("output empty", _set("output", {}), ["body", "output", "t_s"], "missing"),
     ("step without end", _set("output", {"step_s": 1.0}), ["body", "output", "t_end_s"], "missing"),
     ("both output forms", _set("output.t_s", [0.0, 1.0]), ["body", "output"], "output_form"),
     ("negative step", _set("output.step_s", -1.0), ["body", "output", "step_s"], "greater_than"),
     ("zero end", _set("output.t_end_s", 0.0), ["body", "output", "t_end_s"], "greater_than"),
-    ("too many points", _set("output.step_s", 1e-4), ["body", "output", "step_s"], "too_many_points"),
-    ("horizon too long", _set("output", {"t_end_s": 1e12, "step_s": 1e9}), ["body", "output", "t_end_s"], "horizon_too_long"),
-    ("times not increasing", _set("output", {"t_s": [0.0, 5.0, 5.0]}), ["body", "output", "t_s", 2], "not_increasing"),
-    ("times decreasing", _set("output", {"t_s": [0.0, 5.0, 4.0]}), ["body", "output", "t_s", 2], "not_increasing"),
-    ("negative time", _set("output", {"t_s": [-1.0, 5.0]}), ["body", "output", "t_s", 0], "negative_time"),
+    (
+        "too many points",
+        _set("output.step_s", 1e-4),
+        ["body", "output", "step_s"],
+        "too_many_points",
+    ),
+    (
+        "horizon too long",
+        _set("output", {"t_end_s": 1e12, "step_s": 1e9}),
+        ["body", "output", "t_end_s"],
+        "horizon_too_long",
+    ),
+    (
+        "times not increasing",
+        _set("output", {"t_s": [0.0, 5.0, 5.0]}),
+        ["body", "output", "t_s", 2],
+        "not_increasing",
+    ),
+    (
+        "times decreasing",
+        _set("output", {"t_s": [0.0, 5.0, 4.0]}),
+        ["body", "output", "t_s", 2],
+        "not_increasing",
+    ),
+    (
+        "negative time",
+        _set("output", {"t_s": [-1.0, 5.0]}),
+        ["body", "output", "t_s", 0],
+        "negative_time",
+    ),
     ("empty times", _set("output", {"t_s": []}), ["body", "output", "t_s"], "too_short"),
     ("bad method", _set("method", "exact"), ["body", "method"], "literal_error"),
-    ("bad representation", _set("representation", "weierstrass"), ["body", "representation"], "literal_error"),
+    (
+        "bad representation",
+        _set("representation", "weierstrass"),
+        ["body", "representation"],
+        "literal_error",
+    ),
     ("tolerance zero", _set("tolerance", 0.0), ["body", "tolerance"], "greater_than_equal"),
     ("tolerance one", _set("tolerance", 1.0), ["body", "tolerance"], "less_than_equal"),
     ("compare as string", _set("compare", "yes"), ["body", "compare"], "bool_type"),
-    ("negative gravity", _set("gravity_m_s2", -9.8), ["body", "gravity_m_s2"], "greater_than_equal"),
-    ("earth rate absurd", _set("earth_rate_rad_s", 1.0), ["body", "earth_rate_rad_s"], "less_than_equal"),
-    ("history too short", _history(t_s=[0.0], a_n=[0.0], a_e=[0.0], a_d=[-9.8]), ["body", "acceleration", "t_s"], "too_short"),
-    ("history lengths differ", _history(a_e=[0.0, 0.0]), ["body", "acceleration", "a_e"], "length_mismatch"),
-    ("history not increasing", _history(t_s=[0.0, 1000.0, 1000.0]), ["body", "acceleration", "t_s", 2], "not_increasing"),
-    ("history ends early", _history(t_s=[0.0, 500.0, 999.0]), ["body", "acceleration", "t_s"], "history_coverage"),
-    ("history starts late", _history(t_s=[1.0, 500.0, 1000.0]), ["body", "acceleration", "t_s"], "history_coverage"),
-    ("history bad interpolation", _history(interpolation="spline"), ["body", "acceleration", "interpolation"], "literal_error"),
-    ("history bad unit", _history(unit="ft/s^2"), ["body", "acceleration", "unit"], "literal_error"),
-    ("history absurd force", _history(a_n=[0.0, 1e6, 0.0]), ["body", "acceleration"], "out_of_range"),
-    ("history absurd time", _history(t_s=[-1e12, 500.0, 1000.0]), ["body", "acceleration", "t_s"], "out_of_range"),
+    (
+        "negative gravity",
+        _set("gravity_m_s2", -9.8),
+        ["body", "gravity_m_s2"],
+        "greater_than_equal",
+    ),
+    (
+        "earth rate absurd",
+        _set("earth_rate_rad_s", 1.0),
+        ["body", "earth_rate_rad_s"],
+        "less_than_equal",
+    ),
+    (
+        "history too short",
+        _history(t_s=[0.0], a_n=[0.0], a_e=[0.0], a_d=[-9.8]),
+        ["body", "acceleration", "t_s"],
+        "too_short",
+    ),
+    (
+        "history lengths differ",
+        _history(a_e=[0.0, 0.0]),
+        ["body", "acceleration", "a_e"],
+        "length_mismatch",
+    ),
+    (
+        "history not increasing",
+        _history(t_s=[0.0, 1000.0, 1000.0]),
+        ["body", "acceleration", "t_s", 2],
+        "not_increasing",
+    ),
+    (
+        "history ends early",
+        _history(t_s=[0.0, 500.0, 999.0]),
+        ["body", "acceleration", "t_s"],
+        "history_coverage",
+    ),
+    (
+        "history starts late",
+        _history(t_s=[1.0, 500.0, 1000.0]),
+        ["body", "acceleration", "t_s"],
+        "history_coverage",
+    ),
+    (
+        "history bad interpolation",
+        _history(interpolation="spline"),
+        ["body", "acceleration", "interpolation"],
+        "literal_error",
+    ),
+    (
+        "history bad unit",
+        _history(unit="ft/s^2"),
+        ["body", "acceleration", "unit"],
+        "literal_error",
+    ),
+    (
+        "history absurd force",
+        _history(a_n=[0.0, 1e6, 0.0]),
+        ["body", "acceleration"],
+        "out_of_range",
+    ),
+    (
+        "history absurd time",
+        _history(t_s=[-1e12, 500.0, 1000.0]),
+        ["body", "acceleration", "t_s"],
+        "out_of_range",
+    ),
 ]
 
 
-@pytest.mark.parametrize(("mutate", "loc", "type_"), [c[1:] for c in CASES], ids=[c[0] for c in CASES])
+@pytest.mark.parametrize(
+    ("mutate", "loc", "type_"), [c[1:] for c in CASES], ids=[c[0] for c in CASES]
+)
 async def test_invalid_request_is_422_naming_the_field(
-    api: httpx.AsyncClient, seed_request: dict[str, Any], mutate: Mutation, loc: list[Any], type_: str
+    api: httpx.AsyncClient,
+    seed_request: dict[str, Any],
+    mutate: Mutation,
+    loc: list[Any],
+    type_: str,
 ) -> None:
     mutate(seed_request)
     response = await api.post("/v1/predictions", json=seed_request)
@@ -160,7 +341,10 @@ async def test_large_invalid_input_is_not_echoed(
 ) -> None:
     n = 200_000
     seed_request["acceleration"] = {
-        "t_s": ["s"] * n, "a_n": [0.0] * n, "a_e": [0.0] * n, "a_d": [-9.8] * n,
+        "t_s": ["s"] * n,
+        "a_n": [0.0] * n,
+        "a_e": [0.0] * n,
+        "a_d": [-9.8] * n,
     }
     seed_request["site"]["x" * 10_000] = 1
     response = await api.post("/v1/predictions", json=seed_request)
@@ -173,7 +357,9 @@ async def test_large_invalid_input_is_not_echoed(
 
 async def test_not_json_media_type_is_415(api: httpx.AsyncClient) -> None:
     response = await api.post(
-        "/v1/predictions", content=b"site=1", headers={"content-type": "application/x-www-form-urlencoded"}
+        "/v1/predictions",
+        content=b"site=1",
+        headers={"content-type": "application/x-www-form-urlencoded"},
     )
     assert response.status_code == 415
     assert response.headers["content-type"] == "application/problem+json"
@@ -188,7 +374,9 @@ async def test_body_over_the_limit_is_413(
     )
     assert declared.status_code == 413
     assert declared.headers["content-type"] == "application/problem+json"
-    assert Problem.model_validate_json(declared.content).type == "urn:gyrodrift:problem:body-too-large"
+    assert (
+        Problem.model_validate_json(declared.content).type == "urn:gyrodrift:problem:body-too-large"
+    )
 
     async def chunks() -> Any:
         for _ in range(limit // 1000 + 2):
@@ -199,26 +387,67 @@ async def test_body_over_the_limit_is_413(
     )
     assert streamed.status_code == 413
     at_limit = await small_api.post(
-        "/v1/predictions", content=b" " * (limit - 2) + b"{}", headers={"content-type": "application/json"}
+        "/v1/predictions",
+        content=b" " * (limit - 2) + b"{}",
+        headers={"content-type": "application/json"},
     )
     assert at_limit.status_code == 422  # read whole, then invalid
 
 
 LIMIT_CASES: list[tuple[str, Mutation, list[Any], str]] = [
-    ("samples", _history(t_s=[float(k) * 20 for k in range(51)], a_n=[0.0] * 51, a_e=[0.0] * 51, a_d=[-9.8] * 51),
-     ["body", "acceleration", "t_s"], "too_long"),
-    ("output points", _set("output", {"t_s": [float(k) for k in range(201)]}), ["body", "output", "t_s"], "too_long"),
-    ("grid points", _set("output", {"t_end_s": 1000.0, "step_s": 1.0}), ["body", "output", "step_s"], "too_many_points"),
-    ("order", _set("drift.terms.1.powers", [2, 1, 1]), ["body", "drift", "terms", 1, "powers"], "order_too_high"),
-    ("terms", _set("drift.terms", [{"powers": [k, 0, 0], "coefficients": [0.0, 0.0, 0.0]} for k in range(9)]),
-     ["body", "drift", "terms"], "too_long"),
-    ("horizon", _set("output", {"t_end_s": 3.0e4, "step_s": 1000.0}), ["body", "output", "t_end_s"], "horizon_too_long"),
+    (
+        "samples",
+        _history(
+            t_s=[float(k) * 20 for k in range(51)], a_n=[0.0] * 51, a_e=[0.0] * 51, a_d=[-9.8] * 51
+        ),
+        ["body", "acceleration", "t_s"],
+        "too_long",
+    ),
+    (
+        "output points",
+        _set("output", {"t_s": [float(k) for k in range(201)]}),
+        ["body", "output", "t_s"],
+        "too_long",
+    ),
+    (
+        "grid points",
+        _set("output", {"t_end_s": 1000.0, "step_s": 1.0}),
+        ["body", "output", "step_s"],
+        "too_many_points",
+    ),
+    (
+        "order",
+        _set("drift.terms.1.powers", [2, 1, 1]),
+        ["body", "drift", "terms", 1, "powers"],
+        "order_too_high",
+    ),
+    (
+        "terms",
+        _set(
+            "drift.terms",
+            [{"powers": [k, 0, 0], "coefficients": [0.0, 0.0, 0.0]} for k in range(9)],
+        ),
+        ["body", "drift", "terms"],
+        "too_long",
+    ),
+    (
+        "horizon",
+        _set("output", {"t_end_s": 3.0e4, "step_s": 1000.0}),
+        ["body", "output", "t_end_s"],
+        "horizon_too_long",
+    ),
 ]
 
 
-@pytest.mark.parametrize(("mutate", "loc", "type_"), [c[1:] for c in LIMIT_CASES], ids=[c[0] for c in LIMIT_CASES])
+@pytest.mark.parametrize(
+    ("mutate", "loc", "type_"), [c[1:] for c in LIMIT_CASES], ids=[c[0] for c in LIMIT_CASES]
+)
 async def test_limits_from_settings(
-    small_api: httpx.AsyncClient, seed_request: dict[str, Any], mutate: Mutation, loc: list[Any], type_: str
+    small_api: httpx.AsyncClient,
+    seed_request: dict[str, Any],
+    mutate: Mutation,
+    loc: list[Any],
+    type_: str,
 ) -> None:
     mutate(seed_request)
     response = await small_api.post("/v1/predictions", json=seed_request)

@@ -90,8 +90,15 @@ async def test_error_responses_are_declared_as_problems(document: dict[str, Any]
 
 async def test_every_request_field_is_described(document: dict[str, Any]) -> None:
     schemas = document["components"]["schemas"]
-    request_models = ["PredictionRequest", "Site", "Attitude", "Drift", "DriftTerm",
-                      "AccelerationHistory", "OutputGrid"]
+    request_models = [
+        "PredictionRequest",
+        "Site",
+        "Attitude",
+        "Drift",
+        "DriftTerm",
+        "AccelerationHistory",
+        "OutputGrid",
+    ]
     for model in request_models:
         assert schemas[model].get("description"), model
         for name, prop in schemas[model]["properties"].items():
@@ -102,8 +109,16 @@ async def test_every_request_field_is_described(document: dict[str, Any]) -> Non
 
 async def test_conventions_are_stated(document: dict[str, Any]) -> None:
     text = document["info"]["description"]
-    for phrase in ("North-East-Down", "NED at t = 0", "[w, x, y, z]", "Hamilton", "(0, 0, -g)",
-                   "9.80665", "7.292115e-5", "Rz(yaw) Ry(pitch) Rx(roll)"):
+    for phrase in (
+        "North-East-Down",
+        "NED at t = 0",
+        "[w, x, y, z]",
+        "Hamilton",
+        "(0, 0, -g)",
+        "9.80665",
+        "7.292115e-5",
+        "Rz(yaw) Ry(pitch) Rx(roll)",
+    ):
         assert phrase in text, phrase
     quaternion = document["components"]["schemas"]["Attitude"]["properties"]["quaternion"]
     assert "platform coordinates to NED" in quaternion["description"]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import socket
@@ -35,12 +36,21 @@ class Server:
 def start_server(
     env: dict[str, str], argv: list[str] | None = None, timeout_s: float = 60.0
 ) -> Server:
-    """Start ``argv`` (default: uvicorn app.main:app on a free port) and wait until /healthz answers."""
+    """Start ``argv`` (default: uvicorn app.main:app on a free port); wait until it is ready."""
     port = int(env.get("GYRODRIFT_PORT", free_port()))
     command = argv or [
-        sys.executable, "-m", "uvicorn", "app.main:app",
-        "--host", "127.0.0.1", "--port", str(port),
-        "--log-level", "warning", "--timeout-graceful-shutdown", "2",
+        sys.executable,
+        "-m",
+        "uvicorn",
+        "app.main:app",
+        "--host",
+        "127.0.0.1",
+        "--port",
+        str(port),
+        "--log-level",
+        "warning",
+        "--timeout-graceful-shutdown",
+        "2",
     ]
     full_env = os.environ | {"GYRODRIFT_PORT": str(port)} | env
     process = subprocess.Popen(command, cwd=REPO, env=full_env, start_new_session=True)
@@ -63,14 +73,10 @@ def stop_server(server: Server) -> None:
     """SIGTERM, then SIGKILL to the whole process group (uvicorn and its worker processes)."""
     if server.process.poll() is None:
         server.process.send_signal(signal.SIGTERM)
-        try:
+        with contextlib.suppress(subprocess.TimeoutExpired):
             server.process.wait(timeout=15)
-        except subprocess.TimeoutExpired:
-            pass
-    try:
+    with contextlib.suppress(ProcessLookupError):
         os.killpg(server.process.pid, signal.SIGKILL)
-    except ProcessLookupError:
-        pass
     server.process.wait(timeout=5)
 
 
@@ -84,11 +90,13 @@ def server() -> Iterator[Server]:
 
 @pytest.fixture(scope="module")
 def limited_server() -> Iterator[Server]:
-    s = start_server({
-        "GYRODRIFT_COMPUTE_PROCESSES": "1",
-        "GYRODRIFT_MAX_BODY_BYTES": "65536",
-        "GYRODRIFT_MAX_SAMPLES": "100",
-        "GYRODRIFT_MAX_OUTPUT_POINTS": "500",
-    })
+    s = start_server(
+        {
+            "GYRODRIFT_COMPUTE_PROCESSES": "1",
+            "GYRODRIFT_MAX_BODY_BYTES": "65536",
+            "GYRODRIFT_MAX_SAMPLES": "100",
+            "GYRODRIFT_MAX_OUTPUT_POINTS": "500",
+        }
+    )
     yield s
     stop_server(s)

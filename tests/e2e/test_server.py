@@ -6,6 +6,7 @@ import copy
 import json
 import socket
 import statistics
+import sys
 import threading
 import time
 from typing import Any
@@ -102,9 +103,10 @@ def test_limits_and_a_valid_request_over_http(limited_server: Server) -> None:
         assert again.headers["x-cache"] == "hit"
         key = ok.json()["id"]
         assert client.get(f"/v1/predictions/{key}").content == ok.content
-        assert client.get(
-            f"/v1/predictions/{key}", headers={"If-None-Match": f'"{key}"'}
-        ).status_code == 304
+        assert (
+            client.get(f"/v1/predictions/{key}", headers={"If-None-Match": f'"{key}"'}).status_code
+            == 304
+        )
 
 
 def _big_history_request(samples: int) -> bytes:
@@ -151,21 +153,30 @@ def test_healthz_stays_fast_while_a_million_sample_request_runs(server: Server) 
     worker.join()
     assert result["status"] == 200, result
     assert len(latencies) >= 10, (latencies, result)
-    print(f"healthz: {len(latencies)} probes, max {max(latencies)*1e3:.1f} ms, median {statistics.median(latencies)*1e3:.1f} ms; big request {result['elapsed_s']:.2f} s")
+    print(
+        f"healthz: {len(latencies)} probes, max {max(latencies) * 1e3:.1f} ms, "
+        f"median {statistics.median(latencies) * 1e3:.1f} ms; "
+        f"big request {result['elapsed_s']:.2f} s"
+    )
     assert max(latencies) < 0.1, (max(latencies), statistics.median(latencies), result)
 
 
 def test_python_dash_m_app_serves_with_settings_from_the_environment() -> None:
-    import sys
-
     port = free_port()
     server = start_server(
-        {"GYRODRIFT_PORT": str(port), "GYRODRIFT_COMPUTE_PROCESSES": "0", "GYRODRIFT_LOG_LEVEL": "warning"},
+        {
+            "GYRODRIFT_PORT": str(port),
+            "GYRODRIFT_COMPUTE_PROCESSES": "0",
+            "GYRODRIFT_LOG_LEVEL": "warning",
+        },
         argv=[sys.executable, "-m", "app"],
     )
     try:
         assert server.port == port
         response = httpx.get(f"{server.base_url}/openapi.json", timeout=5)
-        assert json.loads(response.content)["paths"]["/v1/predictions"]["post"]["operationId"] == "predict_drift"
+        assert (
+            json.loads(response.content)["paths"]["/v1/predictions"]["post"]["operationId"]
+            == "predict_drift"
+        )
     finally:
         stop_server(server)
