@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import importlib.util
 import math
 from typing import Any
 
@@ -189,3 +190,19 @@ async def test_explicit_output_times(api: httpx.AsyncClient, vectors: dict[str, 
     np.testing.assert_allclose(
         doc["nu_rad_s"], nu_ref[picked], rtol=0, atol=NUMERICAL_RTOL * nu_ref.max()
     )
+
+
+@pytest.mark.skipif(
+    importlib.util.find_spec("core.elliptic") is None, reason="core.elliptic (eq. 7) not landed"
+)
+@pytest.mark.parametrize("representation", ["elliptic", "auto"])
+async def test_other_representations_stay_within_one_percent(
+    api: httpx.AsyncClient, vectors: dict[str, Any], representation: str
+) -> None:
+    ref = vectors["horizon_1000s"]
+    request = copy.deepcopy(ref["request"]) | {
+        "method": "analytic",
+        "representation": representation,
+    }
+    doc = await _predict(api, request)
+    assert _deviations(doc, ref)["omega"] < ANALYTIC_DEVIATION

@@ -96,6 +96,7 @@ def limited_server() -> Iterator[Server]:
             "GYRODRIFT_MAX_BODY_BYTES": "65536",
             "GYRODRIFT_MAX_SAMPLES": "100",
             "GYRODRIFT_MAX_OUTPUT_POINTS": "500",
+            "GYRODRIFT_MAX_HORIZON_S": "10000",
         }
     )
     yield s
