@@ -24,7 +24,7 @@ from api_schemas import (
     to_core_request,
 )
 
-__all__ = ["prepare", "prepare_spooled", "solve", "Spilled", "ComputeFailure"]
+__all__ = ["prepare", "prepare_spooled", "solve", "ping", "Spilled", "ComputeFailure"]
 
 
 class ComputeFailure(RuntimeError):
@@ -106,3 +106,8 @@ def solve(
         return document
     Path(spill_path).write_bytes(document)
     return Spilled(spill_path, len(document))
+
+
+def ping() -> bool:
+    """A no-op job: starts a worker, or shows that one answers."""
+    return True

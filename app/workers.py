@@ -18,6 +18,7 @@ from typing import TypeVar
 import anyio.to_thread
 from anyio import CapacityLimiter
 
+from app.compute import ping
 from app.errors import ProblemException
 
 __all__ = ["WorkPool"]
@@ -46,7 +47,7 @@ class WorkPool:
 
     async def warm_up(self) -> None:
         """Start every worker now rather than on the first request."""
-        await asyncio.gather(*(self.run(_ping) for _ in range(max(self.processes, 1))))
+        await asyncio.gather(*(self.run(ping) for _ in range(max(self.processes, 1))))
 
     @property
     def healthy(self) -> bool:
@@ -90,7 +91,3 @@ class WorkPool:
 
 def _is_broken(pool: ProcessPoolExecutor) -> bool:
     return bool(getattr(pool, "_broken", False))
-
-
-def _ping() -> bool:
-    return True

@@ -19,6 +19,7 @@ _UNAVAILABLE = b'{"status":"unavailable"}'
 @router.get(
     "/healthz",
     operation_id="healthz",
+    summary="Liveness probe",
     response_model=None,
     responses={200: {"model": Health, "description": "The process is alive."}},
 )
@@ -30,6 +31,7 @@ async def healthz() -> Response:
 @router.get(
     "/readyz",
     operation_id="readyz",
+    summary="Readiness probe",
     response_model=None,
     responses={
         200: {"model": Health, "description": "Ready to serve predictions."},
