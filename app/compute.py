@@ -8,6 +8,7 @@ Every exception leaving them pickles (``InvalidRequest``, ``ComputeFailure``).
 
 from __future__ import annotations
 
+import os
 import pickle
 import traceback
 from dataclasses import dataclass
@@ -24,7 +25,15 @@ from api_schemas import (
     to_core_request,
 )
 
-__all__ = ["prepare", "prepare_spooled", "solve", "ping", "Spilled", "ComputeFailure"]
+__all__ = [
+    "prepare",
+    "prepare_spooled",
+    "solve",
+    "ping",
+    "lower_priority",
+    "Spilled",
+    "ComputeFailure",
+]
 
 
 class ComputeFailure(RuntimeError):
@@ -111,3 +120,11 @@ def solve(
 def ping() -> bool:
     """A no-op job: starts a worker, or shows that one answers."""
     return True
+
+
+WORKER_NICENESS = 10
+
+
+def lower_priority() -> None:
+    """Worker initializer: on a busy machine the event loop's process gets the CPU first."""
+    os.nice(WORKER_NICENESS)

@@ -18,7 +18,7 @@ from typing import TypeVar
 import anyio.to_thread
 from anyio import CapacityLimiter
 
-from app.compute import ping
+from app.compute import lower_priority, ping
 from app.errors import ProblemException
 
 __all__ = ["WorkPool"]
@@ -43,7 +43,9 @@ class WorkPool:
             # never from this multi-threaded process.
             context = multiprocessing.get_context("forkserver")
             context.set_forkserver_preload(_PRELOAD)
-            self._pool = ProcessPoolExecutor(self.processes, mp_context=context)
+            self._pool = ProcessPoolExecutor(
+                self.processes, mp_context=context, initializer=lower_priority
+            )
 
     async def warm_up(self) -> None:
         """Start every worker now rather than on the first request."""

@@ -7,6 +7,7 @@ and its responses conform to the document.
 from __future__ import annotations
 
 import importlib.util
+from typing import Any
 
 import schemathesis
 from hypothesis import HealthCheck, settings
@@ -20,14 +21,16 @@ schema = schemathesis.openapi.from_dict(create_app().openapi())
 ELLIPTIC_AVAILABLE = importlib.util.find_spec("core.elliptic") is not None
 
 
-def _needs_elliptic(case: schemathesis.Case) -> bool:
+def _needs_elliptic(case: schemathesis.Case[Any]) -> bool:
     body = case.body if isinstance(case.body, dict) else {}
     return body.get("representation") in ("elliptic", "auto")
 
 
 @schema.parametrize()
 @settings(max_examples=40, deadline=None, suppress_health_check=list(HealthCheck))
-def test_no_input_makes_a_server_error(case: schemathesis.Case, limited_server: Server) -> None:
+def test_no_input_makes_a_server_error(
+    case: schemathesis.Case[Any], limited_server: Server
+) -> None:
     if _needs_elliptic(case) and not ELLIPTIC_AVAILABLE:
         return
     response = case.call(base_url=limited_server.base_url, timeout=60)

@@ -6,9 +6,10 @@ import copy
 import json
 import socket
 import statistics
+import subprocess
 import sys
-import threading
 import time
+from pathlib import Path
 from typing import Any
 
 import httpx
@@ -125,40 +126,44 @@ def _big_history_request(samples: int) -> bytes:
     return orjson.dumps(request, option=orjson.OPT_SERIALIZE_NUMPY)
 
 
-def test_healthz_stays_fast_while_a_million_sample_request_runs(server: Server) -> None:
-    body = _big_history_request(1_000_000)
-    assert len(body) > 50_000_000
-    result: dict[str, Any] = {}
+_POST_FILE = """
+import sys, time, httpx
+body = open(sys.argv[2], "rb").read()
+started = time.perf_counter()
+response = httpx.post(sys.argv[1], content=body, timeout=240,
+                      headers={"content-type": "application/json"})
+print(response.status_code, round(time.perf_counter() - started, 3), response.text[:300])
+"""
 
-    def post_big() -> None:
-        with httpx.Client(base_url=server.base_url, timeout=240) as client:
-            started = time.perf_counter()
-            response = client.post(
-                "/v1/predictions", content=body, headers={"content-type": "application/json"}
-            )
-            result["status"] = response.status_code
-            result["text"] = response.text[:500]
-            result["elapsed_s"] = time.perf_counter() - started
 
-    worker = threading.Thread(target=post_big)
+def test_healthz_stays_fast_while_a_million_sample_request_runs(
+    server: Server, tmp_path: Path
+) -> None:
+    body_file = tmp_path / "big.json"
+    body_file.write_bytes(_big_history_request(1_000_000))
+    assert body_file.stat().st_size > 50_000_000
+    # The big request comes from another process, so that only the server is measured.
+    sender = subprocess.Popen(
+        [sys.executable, "-c", _POST_FILE, f"{server.base_url}/v1/predictions", str(body_file)],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
     latencies: list[float] = []
     with httpx.Client(base_url=server.base_url, timeout=5) as probe:
         probe.get("/healthz")  # connection up before timing
-        worker.start()
-        while worker.is_alive():
+        while sender.poll() is None:
             started = time.perf_counter()
             assert probe.get("/healthz").status_code == 200
             latencies.append(time.perf_counter() - started)
             time.sleep(0.02)
-    worker.join()
-    assert result["status"] == 200, result
-    assert len(latencies) >= 10, (latencies, result)
+    answer = sender.communicate(timeout=5)[0]
+    assert answer.startswith("200 "), answer
+    assert len(latencies) >= 10, (latencies, answer)
     print(
         f"healthz: {len(latencies)} probes, max {max(latencies) * 1e3:.1f} ms, "
-        f"median {statistics.median(latencies) * 1e3:.1f} ms; "
-        f"big request {result['elapsed_s']:.2f} s"
+        f"median {statistics.median(latencies) * 1e3:.1f} ms; big request {answer.split()[1]} s"
     )
-    assert max(latencies) < 0.1, (max(latencies), statistics.median(latencies), result)
+    assert max(latencies) < 0.1, (max(latencies), statistics.median(latencies), answer)
 
 
 def test_python_dash_m_app_serves_with_settings_from_the_environment() -> None:
