@@ -20,6 +20,7 @@ import statistics
 import time
 import tracemalloc
 from collections.abc import Callable
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -88,9 +89,9 @@ def main() -> None:
         t = np.linspace(0.0, horizon, 1001)
         for tol in (1e-2, 3e-3):
             cmp = core.compare(model, t, tolerance=tol)
-            an = lambda: core.predict(model, t, tolerance=tol)  # noqa: E731
-            ref = lambda: core.predict(model, t, method="numerical")  # noqa: E731
-            ratio_t = timed(ref, repeat) / timed(an, repeat)
+            ratio_t = timed(partial(core.predict, model, t, "numerical"), repeat) / timed(
+                partial(core.predict, model, t, tolerance=tol), repeat
+            )
             branches: dict[str, int] = {}
             for iv in cmp.analytic.intervals:
                 branches[iv.branch] = branches.get(iv.branch, 0) + 1
