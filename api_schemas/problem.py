@@ -12,6 +12,8 @@ PROBLEM_TYPES: dict[str, str] = {
     "invalid-request": "urn:gyrodrift:problem:invalid-request",
     "body-too-large": "urn:gyrodrift:problem:body-too-large",
     "unsupported-media-type": "urn:gyrodrift:problem:unsupported-media-type",
+    "unauthorized": "urn:gyrodrift:problem:unauthorized",
+    "compute-timeout": "urn:gyrodrift:problem:compute-timeout",
 }
 
 

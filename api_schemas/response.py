@@ -111,6 +111,13 @@ class Prediction(BaseModel):
 
 
 class Health(BaseModel):
-    """Liveness or readiness."""
+    """Liveness or readiness.
 
-    status: Literal["ok", "unavailable"]
+    ``degraded``: the service computes and answers, but a dependency that only speeds it up (the
+    shared Redis cache) is failing; the replica is still ready.
+    """
+
+    status: Literal["ok", "degraded", "unavailable"]
+    checks: dict[str, Literal["ok", "failing"]] | None = Field(
+        None, description="Readiness: the state of each part (workers, redis when configured)."
+    )

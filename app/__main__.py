@@ -1,22 +1,46 @@
-"""``python -m app``: serve ``app.main:app`` with host, port, workers, log level from settings."""
+"""``python -m app``: serve ``app.main:app`` with host, port, workers, log level from settings.
+
+With several workers, Prometheus metrics need a directory shared by them
+(``PROMETHEUS_MULTIPROC_DIR``); if none is given, a fresh one is made for this run and removed
+at exit.
+"""
 
 from __future__ import annotations
 
+import os
+import shutil
+import tempfile
+
 import uvicorn
 
+from app.logs import logging_config
 from app.settings import Settings
+
+# Read by prometheus_client when it is first imported, in each worker: so set before they start
+# (and this process imports nothing that imports it).
+MULTIPROC_ENV = "PROMETHEUS_MULTIPROC_DIR"
 
 
 def main() -> None:
     settings = Settings()
-    uvicorn.run(
-        "app.main:app",
-        host=settings.host,
-        port=settings.port,
-        workers=settings.workers,
-        log_level=settings.log_level,
-        timeout_graceful_shutdown=10,
-    )
+    made_dir: str | None = None
+    if settings.workers > 1 and not os.environ.get(MULTIPROC_ENV):
+        made_dir = tempfile.mkdtemp(prefix="gyrodrift-metrics-")
+        os.environ[MULTIPROC_ENV] = made_dir
+    try:
+        uvicorn.run(
+            "app.main:app",
+            host=settings.host,
+            port=settings.port,
+            workers=settings.workers,
+            log_level=settings.log_level,
+            log_config=logging_config(settings),
+            access_log=False,
+            timeout_graceful_shutdown=int(settings.graceful_shutdown_s + 0.999),
+        )
+    finally:
+        if made_dir is not None:
+            shutil.rmtree(made_dir, ignore_errors=True)
 
 
 if __name__ == "__main__":

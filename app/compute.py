@@ -2,7 +2,8 @@
 
 ``prepare``: body -> validated core request with its cache key (JSON parsing and validation hold
 the GIL, so large bodies are prepared in a worker from a spool file, and the core request stays
-in a file beside it). ``solve``: core request -> response bytes, spilled to a file when large.
+in a file beside it). ``solve``: core request -> response bytes, spilled to a file when large,
+with the figures the web process records as metrics (workers never touch the metrics).
 Every exception leaving them pickles (``InvalidRequest``, ``ComputeFailure``).
 """
 
@@ -10,6 +11,8 @@ from __future__ import annotations
 
 import os
 import pickle
+import signal
+import time
 import traceback
 from dataclasses import dataclass
 from pathlib import Path
@@ -30,7 +33,9 @@ __all__ = [
     "prepare_spooled",
     "solve",
     "ping",
-    "lower_priority",
+    "sleep",
+    "init_worker",
+    "Solved",
     "Spilled",
     "ComputeFailure",
 ]
@@ -46,6 +51,18 @@ class Spilled:
 
     path: str
     size: int
+
+
+@dataclass(frozen=True)
+class Solved:
+    """What ``solve`` returns: the document (or where it was spilled) and how it was made."""
+
+    document: bytes | Spilled
+    method: str
+    """``analytic``, ``numerical``, or ``compare`` (both ran)."""
+    compute_s: float
+    intervals: int | None
+    """Intervals of the analytic method, when it ran."""
 
 
 @dataclass(frozen=True)
@@ -75,7 +92,7 @@ def prepare_spooled(body_path: str, core_path: str, limits: Limits) -> SpooledRe
     return SpooledRequest(request.key, core_path)
 
 
-def _solve(request: CoreRequest) -> bytes:
+def _solve(request: CoreRequest) -> tuple[bytes, int | None]:
     if request.compare:
         comparison = core.compare(
             request.model,
@@ -84,7 +101,9 @@ def _solve(request: CoreRequest) -> bytes:
             representation=request.representation,
         )
         solution = comparison.analytic if request.method == "analytic" else comparison.reference
-        return encode_prediction(request.key, solution, comparison)
+        return encode_prediction(request.key, solution, comparison), len(
+            comparison.analytic.intervals
+        )
     solution = core.predict(
         request.model,
         request.t_s,
@@ -92,29 +111,31 @@ def _solve(request: CoreRequest) -> bytes:
         tolerance=request.tolerance,
         representation=request.representation,
     )
-    return encode_prediction(request.key, solution)
+    intervals = len(solution.intervals) if request.method == "analytic" else None
+    return encode_prediction(request.key, solution), intervals
 
 
-def solve(
-    request: CoreRequest | SpooledRequest, spill_path: str, spill_bytes: int
-) -> bytes | Spilled:
+def solve(request: CoreRequest | SpooledRequest, spill_path: str, spill_bytes: int) -> Solved:
     """The ``Prediction`` document; written to ``spill_path`` if longer than ``spill_bytes``."""
+    started = time.perf_counter()
     try:
         if isinstance(request, SpooledRequest):
             with open(request.path, "rb") as f:
                 request = pickle.load(f)
             assert isinstance(request, CoreRequest)
-        document = _solve(request)
+        document, intervals = _solve(request)
     except InvalidRequest:
         raise
     except core.InputError as exc:
         raise invalid_request_from_core(exc) from None
     except Exception:
         raise ComputeFailure(traceback.format_exc()) from None
+    compute_s = time.perf_counter() - started
+    method = "compare" if request.compare else request.method
     if len(document) <= spill_bytes:
-        return document
+        return Solved(document, method, compute_s, intervals)
     Path(spill_path).write_bytes(document)
-    return Spilled(spill_path, len(document))
+    return Solved(Spilled(spill_path, len(document)), method, compute_s, intervals)
 
 
 def ping() -> bool:
@@ -122,9 +143,18 @@ def ping() -> bool:
     return True
 
 
+def sleep(seconds: float) -> float:
+    """A job that only takes time (tests of the compute time limit)."""
+    time.sleep(seconds)
+    return seconds
+
+
 WORKER_NICENESS = 10
 
 
-def lower_priority() -> None:
-    """Worker initializer: on a busy machine the event loop's process gets the CPU first."""
+def init_worker() -> None:
+    """Worker initializer: on a busy machine the event loop's process gets the CPU first, and a
+    Ctrl-C sent to the process group reaches the server alone, which then stops its workers
+    after the running requests (not in the middle of them)."""
     os.nice(WORKER_NICENESS)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)

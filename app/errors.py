@@ -92,7 +92,7 @@ def invalid_request_response(exc: InvalidRequest) -> Response:
 async def _on_problem(_: Request, exc: Exception) -> Response:
     assert isinstance(exc, ProblemException)
     # An error raised before the body was read leaves the connection unusable for a next request.
-    headers = {"Connection": "close"} if exc.status == 413 else {}
+    headers = {"Connection": "close"} if exc.status in (401, 413) else {}
     headers.update(exc.headers or {})
     return problem_response(
         exc.status, exc.detail, title=exc.title, problem=exc.problem, headers=headers

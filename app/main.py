@@ -2,22 +2,45 @@
 
 from __future__ import annotations
 
+import os
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 
 from fastapi import FastAPI
+from starlette.middleware.cors import CORSMiddleware
 
 from api_schemas import DOCUMENT_VERSION
-from app.cache import LruByteCache
+from app.cache import LruByteCache, TieredCache
 from app.errors import install_error_handlers
+from app.logs import configure_logging
+from app.metrics import mark_process_dead
+from app.middleware import REQUEST_ID_HEADER, RequestObservation
 from app.openapi import API_DESCRIPTION, build_openapi
-from app.routers import health, predictions
+from app.routers import health, metrics, predictions
+from app.security import ApiKeys
 from app.service import PredictionService
 from app.settings import Settings
+from app.shared_cache import RedisByteCache
 from app.spool import Spool
 from app.workers import WorkPool
 
 __all__ = ["create_app", "app"]
+
+_EXPOSED_HEADERS = ["ETag", "X-Cache", "X-Cache-Layer", "Content-Location", REQUEST_ID_HEADER]
+
+
+def _cache(settings: Settings) -> TieredCache:
+    shared = None
+    if settings.redis_url:
+        shared = RedisByteCache(
+            settings.redis_url,
+            ttl_s=settings.redis_ttl_s,
+            max_value_bytes=settings.redis_max_value_bytes,
+            timeout_s=settings.redis_timeout_s,
+            retry_s=settings.redis_retry_s,
+            prefix=settings.redis_key_prefix,
+        )
+    return TieredCache(LruByteCache(settings.cache_bytes), shared)
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:
@@ -26,17 +49,22 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        configure_logging(settings)
         pool = WorkPool(settings.compute_processes)
         spool = Spool()
         pool.start()
+        cache: TieredCache | None = None
         try:
             await pool.warm_up()
-            cache = LruByteCache(settings.cache_bytes)
+            cache = _cache(settings)
             app.state.service = PredictionService(settings, cache, pool, spool)
             yield
         finally:
             pool.close()
             spool.close()
+            if cache is not None:
+                await cache.close()
+            mark_process_dead(os.getpid())
 
     app = FastAPI(
         title="gyrodrift",
@@ -47,9 +75,31 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         separate_input_output_schemas=False,
     )
     app.state.settings = settings
+    app.state.api_keys = ApiKeys(
+        settings.api_keys,
+        protect_health=settings.protect_health,
+        protect_metrics=settings.protect_metrics,
+    )
     install_error_handlers(app)
     app.include_router(health.router)
+    app.include_router(metrics.router)
     app.include_router(predictions.router)
+    if settings.cors_origins:
+        app.add_middleware(
+            CORSMiddleware,
+            allow_origins=settings.cors_origins,
+            allow_methods=["GET", "POST"],
+            allow_headers=[
+                "Content-Type",
+                "If-None-Match",
+                "X-API-Key",
+                "Authorization",
+                REQUEST_ID_HEADER,
+            ],
+            expose_headers=_EXPOSED_HEADERS,
+            max_age=600,
+        )
+    app.add_middleware(RequestObservation)  # outermost: sees every request, preflights too
     app.openapi = lambda: build_openapi(app)  # type: ignore[method-assign]
     return app
 

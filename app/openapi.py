@@ -14,6 +14,7 @@ from fastapi.openapi.utils import get_openapi
 from pydantic.json_schema import models_json_schema
 
 from api_schemas import PredictionRequest, Problem
+from app.security import ApiKeys, Area
 
 __all__ = ["build_openapi", "API_DESCRIPTION"]
 
@@ -44,6 +45,10 @@ Earth rate 7.292115e-5 rad/s; method `analytic`, tolerance 1e-2, representation 
 (with the model version); equal requests written differently share it. Responses carry `ETag` and
 `X-Cache: hit|miss`; `GET /v1/predictions/{id}` honours `If-None-Match`.
 
+**Authentication.** When the service is configured with API keys, every `/v1` call needs one, as
+`X-API-Key: <key>` or `Authorization: Bearer <key>`; otherwise 401. Without keys configured, the
+operations accept calls without one (their `security` lists the empty requirement `{}`).
+
 **Errors** are problem details (RFC 9457, `application/problem+json`).
 """
 
@@ -55,6 +60,19 @@ def _component_schemas() -> dict[str, Any]:
     )
     defs: dict[str, Any] = top.get("$defs", {})
     return defs
+
+
+def _area(path: str) -> Area:
+    return "v1" if path.startswith("/v1/") else "health"
+
+
+def _mark_optional_security(document: dict[str, Any], keys: ApiKeys) -> None:
+    """Operations that this configuration leaves open accept the empty requirement too."""
+    for path, item in document.get("paths", {}).items():
+        for operation in item.values():
+            security = operation.get("security")
+            if security and not keys.guards(_area(path)) and {} not in security:
+                security.append({})
 
 
 def build_openapi(app: FastAPI) -> dict[str, Any]:
@@ -70,6 +88,7 @@ def build_openapi(app: FastAPI) -> dict[str, Any]:
         tags=app.openapi_tags,
         separate_input_output_schemas=app.separate_input_output_schemas,
     )
+    _mark_optional_security(document, app.state.api_keys)
     schemas = document.setdefault("components", {}).setdefault("schemas", {})
     for name, schema in _component_schemas().items():
         if name in schemas and schemas[name] != schema:

@@ -2,16 +2,27 @@
 
 from __future__ import annotations
 
-from typing import Literal
+import json
+from typing import Annotated, Any, Literal
 
-from pydantic import Field
-from pydantic_settings import BaseSettings, SettingsConfigDict
+from pydantic import Field, SecretStr, field_validator
+from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
 
 from api_schemas import Limits
 
 __all__ = ["Settings"]
 
 MiB = 1024 * 1024
+
+
+def _string_list(value: Any) -> Any:
+    """A JSON list, or comma-separated items; blanks dropped."""
+    if isinstance(value, str):
+        text = value.strip()
+        value = json.loads(text) if text.startswith("[") else text.split(",")
+    if isinstance(value, list | tuple):
+        return [item.strip() if isinstance(item, str) else item for item in value if item != ""]
+    return value
 
 
 class Settings(BaseSettings):
@@ -23,6 +34,12 @@ class Settings(BaseSettings):
     port: int = Field(8000, ge=0, le=65535)
     workers: int = Field(1, ge=1, description="uvicorn worker processes (each has its own cache)")
     log_level: Literal["critical", "error", "warning", "info", "debug", "trace"] = "info"
+    log_format: Literal["json", "text"] = Field(
+        "json", description="json: one JSON object per line; text: plain lines for a terminal"
+    )
+    graceful_shutdown_s: float = Field(
+        30.0, gt=0.0, description="on SIGTERM, how long running requests may take to finish"
+    )
 
     max_body_bytes: int = Field(128 * MiB, ge=1024)
     max_samples: int = Field(1_000_000, ge=2)
@@ -43,6 +60,39 @@ class Settings(BaseSettings):
             "larger ones pass through spool files and are parsed in a worker process"
         ),
     )
+    compute_timeout_s: float = Field(
+        120.0, gt=0.0, description="a computation running longer is abandoned (503)"
+    )
+
+    redis_url: str | None = Field(
+        None, description="redis://host:port/db of a cache shared by replicas; unset: none"
+    )
+    redis_ttl_s: int = Field(24 * 3600, ge=1, description="lifetime of a result in Redis, s")
+    redis_max_value_bytes: int = Field(
+        16 * MiB, ge=0, description="results larger than this are kept out of Redis"
+    )
+    redis_timeout_s: float = Field(
+        0.25, gt=0.0, description="connect and socket timeout of every Redis call, s"
+    )
+    redis_retry_s: float = Field(
+        1.0, gt=0.0, description="after a Redis failure, calls skip Redis this long (then doubling)"
+    )
+    redis_key_prefix: str = Field("gyrodrift:", description="prefix of every key in Redis")
+
+    api_keys: Annotated[list[SecretStr], NoDecode] = Field(
+        default_factory=list,
+        description="keys accepted on /v1 (comma-separated or a JSON list); empty: no auth",
+    )
+    protect_health: bool = Field(False, description="with api_keys: /healthz, /readyz need a key")
+    protect_metrics: bool = Field(False, description="with api_keys: /metrics needs a key")
+    cors_origins: Annotated[list[str], NoDecode] = Field(
+        default_factory=list, description="origins allowed by CORS; empty: CORS off"
+    )
+
+    @field_validator("api_keys", "cors_origins", mode="before")
+    @classmethod
+    def _split(cls, value: Any) -> Any:
+        return _string_list(value)
 
     def limits(self) -> Limits:
         return Limits(

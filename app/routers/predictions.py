@@ -4,18 +4,24 @@ from __future__ import annotations
 
 from typing import Annotated, Any
 
-from fastapi import APIRouter, Header, Path
+from fastapi import APIRouter, Depends, Header, Path
 from starlette.requests import Request
 from starlette.responses import Response
 
 from api_schemas import PROBLEM_MEDIA_TYPE, SEED_SCENARIO_REQUEST, Prediction
 from app.body import read_limited_body
+from app.cache import Layer
 from app.deps import ServiceDep
 from app.errors import ProblemException
+from app.security import require_api_key
 
 __all__ = ["router"]
 
-router = APIRouter(prefix="/v1/predictions", tags=["predictions"])
+router = APIRouter(
+    prefix="/v1/predictions",
+    tags=["predictions"],
+    dependencies=[Depends(require_api_key("v1"))],
+)
 
 _PROBLEM_REF = {"$ref": "#/components/schemas/Problem"}
 
@@ -29,6 +35,10 @@ _RESULT_HEADERS = {
     "X-Cache": {
         "description": "hit: served from the cache; miss: computed for this request.",
         "schema": {"type": "string", "enum": ["hit", "miss"]},
+    },
+    "X-Cache-Layer": {
+        "description": "On a hit, the layer that had it: memory (this replica) or redis (shared).",
+        "schema": {"type": "string", "enum": ["memory", "redis"]},
     },
 }
 
@@ -73,16 +83,15 @@ def _matches(if_none_match: str, key: str) -> bool:
     return False
 
 
-def _prediction_response(key: str, document: bytes, cache_hit: bool) -> Response:
-    return Response(
-        document,
-        media_type="application/json",
-        headers={
-            "ETag": _etag(key),
-            "X-Cache": "hit" if cache_hit else "miss",
-            "Content-Location": f"{router.prefix}/{key}",
-        },
-    )
+def _prediction_response(key: str, document: bytes, layer: Layer | None) -> Response:
+    headers = {
+        "ETag": _etag(key),
+        "X-Cache": "miss" if layer is None else "hit",
+        "Content-Location": f"{router.prefix}/{key}",
+    }
+    if layer is not None:
+        headers["X-Cache-Layer"] = layer
+    return Response(document, media_type="application/json", headers=headers)
 
 
 @router.post(
@@ -94,8 +103,12 @@ def _prediction_response(key: str, document: bytes, cache_hit: bool) -> Response
         200: {"model": Prediction, "description": "The prediction.", "headers": _RESULT_HEADERS},
         413: _problem("The body is larger than the configured limit."),
         415: _problem("The body is not JSON."),
+        401: _problem("An API key is required and was missing or wrong."),
         422: _problem("The request is invalid; errors name each field and the reason."),
-        503: _problem("A worker process failed; retry."),
+        503: _problem(
+            "The computation overran the compute time limit and was stopped "
+            "(compute-timeout), or a worker process failed (retry)."
+        ),
     },
     openapi_extra={"requestBody": _REQUEST_BODY},
 )
@@ -112,7 +125,7 @@ async def predict_drift(request: Request, service: ServiceDep) -> Response:
         request, service.max_body_bytes, service.spool, service.inline_bytes
     )
     result = await service.predict(body)
-    return _prediction_response(result.key, result.document, result.cache_hit)
+    return _prediction_response(result.key, result.document, result.layer)
 
 
 @router.get(
@@ -123,6 +136,7 @@ async def predict_drift(request: Request, service: ServiceDep) -> Response:
     responses={
         200: {"model": Prediction, "description": "The prediction.", "headers": _RESULT_HEADERS},
         304: {"description": "Not modified: If-None-Match names this prediction."},
+        401: _problem("An API key is required and was missing or wrong."),
         404: _problem("No prediction with this id is cached."),
         422: _problem("Invalid parameters."),
     },
@@ -135,9 +149,9 @@ async def get_prediction(
     ] = None,
 ) -> Response:
     """Fetch a prediction computed earlier, by its id (it may have been evicted: then 404)."""
-    document = await service.get(id)
-    if document is None:
+    hit = await service.lookup(id)
+    if hit is None:
         raise ProblemException(404, "Not Found", "no cached prediction with this id")
     if if_none_match is not None and _matches(if_none_match, id):
         return Response(status_code=304, headers={"ETag": _etag(id)})
-    return _prediction_response(id, document, cache_hit=True)
+    return _prediction_response(id, hit.value, hit.layer)

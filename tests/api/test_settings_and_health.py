@@ -47,7 +47,8 @@ def test_bad_settings_are_refused(monkeypatch: pytest.MonkeyPatch) -> None:
 
 @pytest.mark.anyio
 async def test_probes(api: httpx.AsyncClient) -> None:
-    for path in ("/healthz", "/readyz"):
-        response = await api.get(path)
-        assert response.status_code == 200
-        assert response.json() == {"status": "ok"}
+    live = await api.get("/healthz")
+    assert live.status_code == 200 and live.json() == {"status": "ok"}
+    ready = await api.get("/readyz")
+    assert ready.status_code == 200
+    assert ready.json() == {"status": "ok", "checks": {"workers": "ok"}}  # no Redis configured
