@@ -52,7 +52,8 @@ def start_server(
         "--timeout-graceful-shutdown",
         "2",
     ]
-    full_env = os.environ | {"GYRODRIFT_PORT": str(port)} | env
+    quiet = {"GYRODRIFT_LOG_LEVEL": "warning"}  # the access log of every request: not wanted here
+    full_env = os.environ | quiet | {"GYRODRIFT_PORT": str(port)} | env
     process = subprocess.Popen(command, cwd=REPO, env=full_env, start_new_session=True)
     base_url = f"http://127.0.0.1:{port}"
     deadline = time.monotonic() + timeout_s

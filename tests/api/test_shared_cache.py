@@ -1,0 +1,208 @@
+"""The Redis layer: the circuit breaker, the layer over a real Redis, two apps sharing it.
+
+The Redis tests use the machine's server (``GYRODRIFT_TEST_REDIS_URL``, default database 15 of
+127.0.0.1:6379), each under a key prefix of its own; they skip when it does not answer.
+"""
+
+from __future__ import annotations
+
+import copy
+import os
+import time
+import uuid
+from collections.abc import AsyncIterator
+from typing import Any
+
+import httpx
+import pytest
+import redis
+import redis.asyncio as aioredis
+
+from app.main import create_app
+from app.settings import Settings
+from app.shared_cache import CircuitBreaker, RedisByteCache
+from tests.api.conftest import serving
+from tests.e2e.conftest import free_port
+
+pytestmark = pytest.mark.anyio
+
+REDIS_URL = os.environ.get("GYRODRIFT_TEST_REDIS_URL", "redis://127.0.0.1:6379/15")
+
+
+def _redis_answers() -> bool:
+    try:
+        return bool(redis.Redis.from_url(REDIS_URL, socket_timeout=0.5).ping())
+    except redis.RedisError:
+        return False
+
+
+requires_redis = pytest.mark.skipif(not _redis_answers(), reason=f"no Redis answers at {REDIS_URL}")
+
+
+class FakeClock:
+    def __init__(self) -> None:
+        self.now = 100.0
+
+    def __call__(self) -> float:
+        return self.now
+
+
+def test_breaker_opens_on_failure_probes_once_and_backs_off() -> None:
+    clock = FakeClock()
+    breaker = CircuitBreaker(retry_s=1.0, max_retry_s=3.0, clock=clock)
+    assert breaker.allow() == "call" and breaker.state == "closed"
+    breaker.record("call", ok=False)
+    assert breaker.state == "open" and breaker.allow() is None
+    clock.now += 1.0
+    assert breaker.allow() == "probe"
+    assert breaker.allow() is None  # one probe at a time
+    breaker.record("probe", ok=False)  # failed probe: twice the back-off
+    clock.now += 1.5
+    assert breaker.allow() is None
+    clock.now += 0.5
+    assert breaker.allow() == "probe"
+    breaker.record("probe", ok=False)  # 4 s, capped at 3 s
+    clock.now += 3.0
+    ticket = breaker.allow()
+    assert ticket == "probe"
+    breaker.record(ticket, ok=True)
+    assert breaker.state == "closed" and breaker.allow() == "call"
+    breaker.record("call", ok=False)  # back to the first back-off
+    clock.now += 1.0
+    assert breaker.allow() == "probe"
+
+
+def test_cancelled_probe_gives_no_verdict() -> None:
+    clock = FakeClock()
+    breaker = CircuitBreaker(retry_s=1.0, clock=clock)
+    breaker.record("call", ok=False)
+    clock.now += 1.0
+    assert breaker.allow() == "probe"
+    breaker.record("probe", ok=None)
+    assert breaker.state == "open" and breaker.allow() == "probe"
+
+
+@pytest.fixture
+async def prefix() -> AsyncIterator[str]:
+    """A key prefix of this test's own; its keys are deleted afterwards."""
+    name = f"gyrodrift-test:{uuid.uuid4().hex}:"
+    yield name
+    client = aioredis.Redis.from_url(REDIS_URL)
+    try:
+        keys = [k async for k in client.scan_iter(match=f"{name}*")]
+        if keys:
+            await client.delete(*keys)
+    finally:
+        await client.aclose()
+
+
+def _layer(url: str, prefix: str, **overrides: Any) -> RedisByteCache:
+    options: dict[str, Any] = {
+        "ttl_s": 60,
+        "max_value_bytes": 1000,
+        "timeout_s": 0.25,
+        "retry_s": 0.2,
+        "prefix": prefix,
+    }
+    return RedisByteCache(url, **(options | overrides))
+
+
+@pytest.mark.redis
+@requires_redis
+async def test_layer_stores_with_ttl_and_bounds_values(prefix: str) -> None:
+    layer = _layer(REDIS_URL, prefix)
+    try:
+        assert await layer.get("k1") is None
+        await layer.put("k1", b"value one")
+        assert await layer.get("k1") == b"value one"
+        await layer.put("big", b"x" * 1001)  # over max_value_bytes: not stored
+        assert await layer.get("big") is None
+        raw = aioredis.Redis.from_url(REDIS_URL)
+        try:
+            ttl = await raw.ttl(f"{prefix}prediction:k1")
+            assert 50 < ttl <= 60
+            assert await raw.exists(f"{prefix}prediction:big") == 0
+        finally:
+            await raw.aclose()
+        assert await layer.ping() and layer.available
+    finally:
+        await layer.close()
+
+
+async def test_dead_redis_costs_nothing_once_the_breaker_is_open(prefix: str) -> None:
+    layer = _layer(f"redis://127.0.0.1:{free_port()}/0", prefix)  # nothing listens there
+    try:
+        assert await layer.get("k") is None
+        assert not layer.available
+        started = time.perf_counter()
+        for _ in range(100):
+            assert await layer.get("k") is None
+            await layer.put("k", b"v")
+        assert (time.perf_counter() - started) / 200 < 0.001  # no I/O while open
+        assert not await layer.ping()
+    finally:
+        await layer.close()
+
+
+def _fresh(seed_request: dict[str, Any], latitude_deg: float) -> dict[str, Any]:
+    request = copy.deepcopy(seed_request)
+    request["site"]["latitude_deg"] = latitude_deg
+    request["output"] = {"t_end_s": 100.0, "step_s": 10.0}
+    return request
+
+
+def _settings(url: str, prefix: str) -> Settings:
+    return Settings(compute_processes=0, redis_url=url, redis_key_prefix=prefix, redis_retry_s=0.2)
+
+
+@pytest.mark.redis
+@requires_redis
+async def test_a_result_computed_by_one_app_is_a_redis_hit_on_another(
+    prefix: str, seed_request: dict[str, Any]
+) -> None:
+    request = _fresh(seed_request, 21.5)
+    async with (
+        serving(create_app(_settings(REDIS_URL, prefix))) as a,
+        serving(create_app(_settings(REDIS_URL, prefix))) as b,
+        serving(create_app(_settings(REDIS_URL, prefix))) as c,
+    ):
+        first = await a.post("/v1/predictions", json=request)
+        assert first.status_code == 200 and first.headers["x-cache"] == "miss"
+        assert "x-cache-layer" not in first.headers
+        on_b = await b.post("/v1/predictions", json=request)
+        assert on_b.headers["x-cache"] == "hit" and on_b.headers["x-cache-layer"] == "redis"
+        assert on_b.content == first.content
+        again_b = await b.post("/v1/predictions", json=request)
+        assert again_b.headers["x-cache-layer"] == "memory"  # copied into B's LRU
+        key = first.json()["id"]
+        got = await c.get(f"/v1/predictions/{key}")
+        assert got.status_code == 200 and got.headers["x-cache-layer"] == "redis"
+        assert got.content == first.content
+        ready = await c.get("/readyz")
+        assert ready.json() == {"status": "ok", "checks": {"workers": "ok", "redis": "ok"}}
+
+
+async def test_unreachable_redis_is_degraded_but_serves(
+    prefix: str, seed_request: dict[str, Any]
+) -> None:
+    url = f"redis://127.0.0.1:{free_port()}/0"
+    async with serving(create_app(_settings(url, prefix))) as api:
+        request = _fresh(seed_request, 22.5)
+        first = await api.post("/v1/predictions", json=request)
+        assert first.status_code == 200 and first.headers["x-cache"] == "miss"
+        second = await api.post("/v1/predictions", json=request)
+        assert second.headers["x-cache-layer"] == "memory"
+        key = first.json()["id"]
+        assert (await api.get(f"/v1/predictions/{key}")).status_code == 200
+        ready = await api.get("/readyz")
+        assert ready.status_code == 200
+        assert ready.json() == {
+            "status": "degraded",
+            "checks": {"workers": "ok", "redis": "failing"},
+        }
+
+
+async def test_an_id_that_cannot_be_a_key_is_not_looked_up(api: httpx.AsyncClient) -> None:
+    service = api.app.state.service  # type: ignore[attr-defined]
+    assert await service.lookup("x" * 64) is None
+    assert await service.lookup("A" * 64) is None
