@@ -14,8 +14,10 @@ import pickle
 import signal
 import time
 import traceback
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any, TypeVar
 
 import core
 from api_schemas import (
@@ -32,6 +34,7 @@ __all__ = [
     "prepare",
     "prepare_spooled",
     "solve",
+    "run_marked",
     "ping",
     "sleep",
     "init_worker",
@@ -39,6 +42,9 @@ __all__ = [
     "Spilled",
     "ComputeFailure",
 ]
+
+
+T = TypeVar("T")
 
 
 class ComputeFailure(RuntimeError):
@@ -136,6 +142,12 @@ def solve(request: CoreRequest | SpooledRequest, spill_path: str, spill_bytes: i
         return Solved(document, method, compute_s, intervals)
     Path(spill_path).write_bytes(document)
     return Solved(Spilled(spill_path, len(document)), method, compute_s, intervals)
+
+
+def run_marked(marker: str, fn: Callable[..., T], *args: Any) -> T:
+    """``fn(*args)``, after creating the file ``marker``: it tells when the job really started."""
+    os.close(os.open(marker, os.O_WRONLY | os.O_CREAT, 0o600))
+    return fn(*args)
 
 
 def ping() -> bool:

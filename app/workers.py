@@ -13,8 +13,12 @@ request's sake.
 from __future__ import annotations
 
 import asyncio
+import itertools
 import logging
 import multiprocessing
+import os
+import shutil
+import tempfile
 from collections.abc import Callable
 from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
@@ -23,7 +27,7 @@ from typing import TypeVar
 import anyio.to_thread
 from anyio import CapacityLimiter
 
-from app.compute import init_worker, ping
+from app.compute import init_worker, ping, run_marked
 from app.errors import ProblemException
 from app.metrics import COMPUTE_TIMEOUTS, POOL_RESTARTS
 
@@ -33,7 +37,8 @@ T = TypeVar("T")
 log = logging.getLogger("gyrodrift.app")
 
 _PRELOAD = ["app.compute"]
-# How often a queued job is checked for having started (its time limit runs from then).
+# How often a queued job is checked for having started (its time limit runs from then): a job
+# with a limit creates a marker file when a worker takes it up.
 _START_POLL_S = 0.05
 
 
@@ -65,6 +70,8 @@ class WorkPool:
         self._pool: ProcessPoolExecutor | None = None
         self._thread_jobs = CapacityLimiter(max(processes, 2))
         self.restarts = 0
+        self._markers = tempfile.mkdtemp(prefix="gyrodrift-jobs-") if processes > 0 else None
+        self._marker_names = itertools.count()
 
     def start(self) -> None:
         if self.processes > 0:
@@ -111,13 +118,19 @@ class WorkPool:
                 raise ProblemException(503, "Service Unavailable", "the service is stopping")
             if pool is None:
                 return await self.run_in_thread(fn, *args, timeout_s=timeout_s)
+            marker = None
+            if timeout_s is not None and self._markers is not None:
+                marker = os.path.join(self._markers, str(next(self._marker_names)))
             try:
-                future = pool.submit(fn, *args)
+                if marker is None:
+                    future = pool.submit(fn, *args)
+                else:
+                    future = pool.submit(run_marked, marker, fn, *args)
             except (BrokenProcessPool, RuntimeError):
                 self._replace(pool, "worker_died")
                 continue
             try:
-                return await self._wait(future, timeout_s)
+                return await self._wait(future, timeout_s, marker)
             except TimeoutError:
                 COMPUTE_TIMEOUTS.inc()
                 log.error("a computation overran the limit of %g s; replacing the pool", timeout_s)
@@ -129,17 +142,20 @@ class WorkPool:
                 log.error("a worker process died; restarting the pool")
                 self._replace(pool, "worker_died")
                 raise _worker_died() from None
+            finally:
+                if marker is not None:
+                    _remove(marker)
         raise _worker_died()
 
     @staticmethod
-    async def _wait(future: Future[T], timeout_s: float | None) -> T:
+    async def _wait(future: Future[T], timeout_s: float | None, marker: str | None) -> T:
         wrapped = asyncio.wrap_future(future)
-        if timeout_s is None:
+        if timeout_s is None or marker is None:
             return await wrapped
         loop = asyncio.get_running_loop()
         started: float | None = None
         while True:
-            if started is None and (future.running() or future.done()):
+            if started is None and (future.done() or os.path.exists(marker)):
                 started = loop.time()
             wait_s = _START_POLL_S if started is None else started + timeout_s - loop.time()
             if wait_s <= 0.0:
@@ -161,11 +177,19 @@ class WorkPool:
 
     def close(self) -> None:
         pool, self._pool = self._pool, None
-        if pool is None:
-            return
-        # Running jobs are not waited for: a worker busy with a long computation is stopped.
-        for process in _stop(pool):
-            process.join(timeout=5)
+        if pool is not None:
+            # Running jobs are not waited for: a worker busy with a long computation is stopped.
+            for process in _stop(pool):
+                process.join(timeout=5)
+        if self._markers is not None:
+            shutil.rmtree(self._markers, ignore_errors=True)
+
+
+def _remove(path: str) -> None:
+    try:
+        os.unlink(path)
+    except FileNotFoundError:
+        pass
 
 
 def _stop(pool: ProcessPoolExecutor) -> list[multiprocessing.Process]:
