@@ -9,7 +9,10 @@ from __future__ import annotations
 
 import os
 import shutil
+import signal
+import sys
 import tempfile
+from types import FrameType
 
 import uvicorn
 
@@ -21,8 +24,15 @@ from app.settings import Settings
 MULTIPROC_ENV = "PROMETHEUS_MULTIPROC_DIR"
 
 
+def _stopped(signum: int, frame: FrameType | None) -> None:
+    sys.exit(0)
+
+
 def main() -> None:
     settings = Settings()
+    # uvicorn shuts down gracefully on SIGTERM, then raises the signal again to the handler that
+    # was there before it: this one makes that a clean exit (status 0) rather than death by it.
+    signal.signal(signal.SIGTERM, _stopped)
     made_dir: str | None = None
     if settings.workers > 1 and not os.environ.get(MULTIPROC_ENV):
         made_dir = tempfile.mkdtemp(prefix="gyrodrift-metrics-")

@@ -1,21 +1,30 @@
 """Property-based conformance: schemathesis generates requests from the OpenAPI document.
 
 Whatever it sends (valid and invalid data), the server answers with a declared status, never a 5xx,
-and its responses conform to the document.
+and its responses conform to the document. The same runs against a server configured with API
+keys, from the document that server publishes (where a key is required): with the key, the
+answers are the same; schemathesis' ``ignored_auth`` check also sends each case without it and
+expects the 401.
 """
 
 from __future__ import annotations
 
 import importlib.util
+from collections.abc import Iterator
 from typing import Any
 
+import pytest
 import schemathesis
 from hypothesis import HealthCheck, settings
 
 from app.main import create_app
-from tests.e2e.conftest import Server
+from app.settings import Settings
+from tests.e2e.conftest import Server, start_server, stop_server
 
 schema = schemathesis.openapi.from_dict(create_app().openapi())
+
+API_KEY = "schemathesis-key-0123456789"
+keyed_schema = schemathesis.openapi.from_dict(create_app(Settings(api_keys=API_KEY)).openapi())
 
 # The core's eq. (7) module is still to come; until it lands those requests fail inside the core.
 ELLIPTIC_AVAILABLE = importlib.util.find_spec("core.elliptic") is not None
@@ -24,6 +33,22 @@ ELLIPTIC_AVAILABLE = importlib.util.find_spec("core.elliptic") is not None
 def _needs_elliptic(case: schemathesis.Case[Any]) -> bool:
     body = case.body if isinstance(case.body, dict) else {}
     return body.get("representation") in ("elliptic", "auto")
+
+
+@pytest.fixture(scope="module")
+def keyed_server() -> Iterator[Server]:
+    s = start_server(
+        {
+            "GYRODRIFT_COMPUTE_PROCESSES": "1",
+            "GYRODRIFT_MAX_BODY_BYTES": "65536",
+            "GYRODRIFT_MAX_SAMPLES": "100",
+            "GYRODRIFT_MAX_OUTPUT_POINTS": "500",
+            "GYRODRIFT_MAX_HORIZON_S": "10000",
+            "GYRODRIFT_API_KEYS": API_KEY,
+        }
+    )
+    yield s
+    stop_server(s)
 
 
 @schema.parametrize()
@@ -37,4 +62,17 @@ def test_no_input_makes_a_server_error(
     assert response.status_code < 500, (response.status_code, response.text[:500])
     # The contract has rules across fields (increasing times, coverage) that a JSON schema cannot
     # state, so schema-valid data may rightly be refused with 422.
+    case.validate_response(response, excluded_checks=[schemathesis.checks.positive_data_acceptance])
+
+
+@keyed_schema.parametrize()
+@settings(max_examples=15, deadline=None, suppress_health_check=list(HealthCheck))
+def test_with_api_keys_no_input_makes_a_server_error(
+    case: schemathesis.Case[Any], keyed_server: Server
+) -> None:
+    if _needs_elliptic(case) and not ELLIPTIC_AVAILABLE:
+        return
+    response = case.call(base_url=keyed_server.base_url, timeout=60, headers={"X-API-Key": API_KEY})
+    assert response.status_code < 500, (response.status_code, response.text[:500])
+    assert response.status_code != 401, response.text[:300]
     case.validate_response(response, excluded_checks=[schemathesis.checks.positive_data_acceptance])
