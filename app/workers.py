@@ -22,6 +22,7 @@ import tempfile
 from collections.abc import Callable
 from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
+from pathlib import Path
 from typing import TypeVar
 
 import anyio.to_thread
@@ -144,7 +145,7 @@ class WorkPool:
                 raise _worker_died() from None
             finally:
                 if marker is not None:
-                    _remove(marker)
+                    Path(marker).unlink(missing_ok=True)
         raise _worker_died()
 
     @staticmethod
@@ -183,13 +184,6 @@ class WorkPool:
                 process.join(timeout=5)
         if self._markers is not None:
             shutil.rmtree(self._markers, ignore_errors=True)
-
-
-def _remove(path: str) -> None:
-    try:
-        os.unlink(path)
-    except FileNotFoundError:
-        pass
 
 
 def _stop(pool: ProcessPoolExecutor) -> list[multiprocessing.Process]:
