@@ -1,4 +1,9 @@
-"""Bad input: 422/413/415/404/405 problem+json naming the field and the reason, never a 500."""
+"""Bad input: 422/413/415/404/405 problem+json naming the field and the reason, never a 500.
+
+The tables below are the bad-input catalogue (wrong types, NaN, huge arrays, bad steps, unknown
+units, quaternion norms, orders and sizes over the limits, truncated or non-JSON bodies, wrong
+media types): each case states the status, the field path and the error type it must get.
+"""
 
 from __future__ import annotations
 
@@ -287,6 +292,100 @@ CASES: list[tuple[str, Mutation, list[Any], str]] = [
         ["body", "acceleration", "t_s"],
         "out_of_range",
     ),
+    # Wrong types, units, norms and orders the cases above do not cover.
+    ("step as string", _set("output.step_s", "10"), ["body", "output", "step_s"], "float_type"),
+    ("zero step", _set("output.step_s", 0.0), ["body", "output", "step_s"], "greater_than"),
+    (
+        "null in times",
+        _set("output", {"t_s": [0.0, None, 2.0]}),
+        ["body", "output", "t_s", 1],
+        "float_type",
+    ),
+    (
+        "rate unit per minute",
+        _set("drift.rate_unit", "rad/min"),
+        ["body", "drift", "rate_unit"],
+        "literal_error",
+    ),
+    (
+        "acceleration unit m/s2",
+        _set("drift.acceleration_unit", "m/s2"),
+        ["body", "drift", "acceleration_unit"],
+        "literal_error",
+    ),
+    (
+        "quaternion norm just over",
+        _set("attitude", {"quaternion": [1.0 + 2e-6, 0.0, 0.0, 0.0]}),
+        ["body", "attitude", "quaternion"],
+        "quaternion_norm",
+    ),
+    (
+        "quaternion norm two",
+        _set("attitude", {"quaternion": [1.0, 1.0, 1.0, 1.0]}),
+        ["body", "attitude", "quaternion"],
+        "quaternion_norm",
+    ),
+    (
+        "quaternion 5 long",
+        _set("attitude", {"quaternion": [1.0, 0.0, 0.0, 0.0, 0.0]}),
+        ["body", "attitude", "quaternion"],
+        "too_long",
+    ),
+    (
+        "quaternion string",
+        _set("attitude", {"quaternion": [1.0, "0", 0.0, 0.0]}),
+        ["body", "attitude", "quaternion", 1],
+        "float_type",
+    ),
+    (
+        "order 7 over the default 6",
+        _set("drift.terms.1.powers", [7, 0, 0]),
+        ["body", "drift", "terms", 1, "powers"],
+        "order_too_high",
+    ),
+    (
+        "65 terms over the default 64",
+        _set(
+            "drift.terms",
+            [{"powers": [k, 0, 0], "coefficients": [0.0, 0.0, 0.0]} for k in range(65)],
+        ),
+        ["body", "drift", "terms"],
+        "too_long",
+    ),
+    (
+        "million and one output times",
+        _set("output", {"t_s": [float(k) for k in range(1_000_001)]}),
+        ["body", "output", "t_s"],
+        "too_long",
+    ),
+    (
+        "million and one history samples",
+        _history(t_s=[float(k) for k in range(1_000_001)]),
+        ["body", "acceleration", "t_s"],
+        "too_long",
+    ),
+    (
+        "power past 64 bits",
+        _set("drift.terms.0.powers", [10**20, 0, 0]),
+        ["body", "drift", "terms", 0, "powers", 0],
+        "int_type",
+    ),
+    ("method null", _set("method", None), ["body", "method"], "literal_error"),
+    ("tolerance as string", _set("tolerance", "0.01"), ["body", "tolerance"], "float_type"),
+    ("compare as 1", _set("compare", 1), ["body", "compare"], "bool_type"),
+    (
+        "latitude as list",
+        _set("site.latitude_deg", [47.0]),
+        ["body", "site", "latitude_deg"],
+        "float_type",
+    ),
+    (
+        "terms not a list",
+        _set("drift.terms", {"powers": [0, 0, 0]}),
+        ["body", "drift", "terms"],
+        "list_type",
+    ),
+    ("attitude a string", _set("attitude", "level"), ["body", "attitude"], "model_type"),
 ]
 
 
@@ -312,6 +411,17 @@ async def test_invalid_request_is_422_naming_the_field(
     assert problem.detail and ".".join(map(str, loc)) in problem.detail
 
 
+def _seed_bytes() -> bytes:
+    import json
+
+    from api_schemas import SEED_SCENARIO_REQUEST
+
+    return json.dumps(SEED_SCENARIO_REQUEST).encode()
+
+
+_SEED = _seed_bytes()
+
+
 @pytest.mark.parametrize(
     ("body", "type_"),
     [
@@ -319,10 +429,36 @@ async def test_invalid_request_is_422_naming_the_field(
         (b"{", "json_invalid"),
         (b"[1, 2]", "model_type"),
         (b'"text"', "model_type"),
+        (b"null", "model_type"),
+        (b"42", "model_type"),
         (b'{"site": {"latitude_deg": NaN}}', "json_invalid"),
         (b'{"site": {"latitude_deg": Infinity}}', "json_invalid"),
+        (b'{"site": {"latitude_deg": -Infinity}}', "json_invalid"),
         (b'{"site": {"latitude_deg": 1e999}}', "json_invalid"),
         (b"\xff\xfe", "json_invalid"),
+        (_SEED[: len(_SEED) // 2], "json_invalid"),  # truncated in the middle
+        (_SEED[:-1], "json_invalid"),  # the last brace missing
+        (b"[" * 2000 + b"]" * 2000, "json_invalid"),  # nested past the parser's limit
+        (b"\xef\xbb\xbf" + _SEED, "json_invalid"),  # a byte-order mark
+        (_SEED.replace(b'"site"', b"site", 1), "json_invalid"),
+    ],
+    ids=[
+        "empty",
+        "open brace",
+        "array",
+        "string",
+        "null",
+        "number",
+        "NaN",
+        "Infinity",
+        "-Infinity",
+        "1e999",
+        "not utf-8",
+        "truncated",
+        "last brace missing",
+        "nested 2000 deep",
+        "byte-order mark",
+        "unquoted key",
     ],
 )
 async def test_bodies_that_are_not_a_json_object(
@@ -334,6 +470,22 @@ async def test_bodies_that_are_not_a_json_object(
     assert response.status_code == 422
     problem = Problem.model_validate_json(response.content)
     assert problem.errors and problem.errors[0].loc == ["body"] and problem.errors[0].type == type_
+    assert problem.detail and problem.detail.startswith("body: ")
+    if type_ == "json_invalid":
+        assert "invalid JSON" in problem.detail
+
+
+async def test_an_empty_object_names_every_missing_field(api: httpx.AsyncClient) -> None:
+    response = await api.post("/v1/predictions", json={})
+    assert response.status_code == 422
+    problem = response.json()
+    assert {tuple(e["loc"]) for e in problem["errors"]} == {
+        ("body", "site"),
+        ("body", "drift"),
+        ("body", "output"),
+    }
+    assert problem["error_count"] == 3
+    assert all(e["type"] == "missing" for e in problem["errors"])
 
 
 async def test_large_invalid_input_is_not_echoed(
@@ -355,14 +507,36 @@ async def test_large_invalid_input_is_not_echoed(
     assert "more" in problem["detail"]
 
 
-async def test_not_json_media_type_is_415(api: httpx.AsyncClient) -> None:
+@pytest.mark.parametrize(
+    "content_type",
+    [
+        "application/x-www-form-urlencoded",
+        "text/plain",
+        "multipart/form-data; boundary=x",
+        "application/xml",
+        "application/jsonl",
+        "text/json",
+    ],
+)
+async def test_not_json_media_type_is_415(api: httpx.AsyncClient, content_type: str) -> None:
     response = await api.post(
-        "/v1/predictions",
-        content=b"site=1",
-        headers={"content-type": "application/x-www-form-urlencoded"},
+        "/v1/predictions", content=_SEED, headers={"content-type": content_type}
     )
     assert response.status_code == 415
     assert response.headers["content-type"] == "application/problem+json"
+    problem = Problem.model_validate_json(response.content)
+    assert problem.type == "urn:gyrodrift:problem:unsupported-media-type"
+    assert problem.detail and "application/json" in problem.detail
+
+
+@pytest.mark.parametrize(
+    "content_type", ["application/json; charset=utf-8", "APPLICATION/JSON", "application/x+json"]
+)
+async def test_json_media_types_are_accepted(api: httpx.AsyncClient, content_type: str) -> None:
+    response = await api.post(
+        "/v1/predictions", content=_SEED, headers={"content-type": content_type}
+    )
+    assert response.status_code == 200
 
 
 async def test_body_over_the_limit_is_413(
