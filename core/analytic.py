@@ -12,11 +12,12 @@ attitude; the next interval starts from the attitude turned by the finite angle.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
 
+from core.errors import InputError, WorkLimitError
 from core.liouville import liouville_branch, liouville_nu_theta, liouville_singularity
 from core.model import OutputSeries, Problem, chunks, rotate_by_transpose
 from core.quaternion import cross, quat_apply, quat_from_axis_angle, quat_mul, quat_rotvec
@@ -29,6 +30,9 @@ FloatArray = NDArray[np.float64]
 _REFINE_POINTS = 16  # sub-points per refinement pass of an interval end
 _REFINE_PASSES = 1  # then linear interpolation of the miss in a check_step / 16 bracket
 _SINGULARITY_MARGIN = 0.5  # an interval ends by half the time to a blow-up at the latest
+_CHECK_FRACTION = 0.25  # check spacing <= this * tolerance / (rate at which the axis can turn)
+MAX_INTERVALS = 50_000
+"""Work budget of one analytic run (under a minute here): more raises WorkLimitError."""
 _ELLIPTIC_AUTO_RATIO = 1e-3  # 'auto': eq. (7) where |p / nu| > this * (|r nu| + |h|)
 
 
@@ -39,6 +43,7 @@ class _Law:
     nu0: float
     alpha: float
     c0: float
+    turn_rate: float = 0.0  # |omega'_perp| / nu0 at the start, rad/s
     elliptic: object | None = None
 
     def nu_theta(self, tau: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -64,10 +69,15 @@ def _local_law(
         return _Law(0.0, 0.0, 0.0), np.zeros(3)
     c = jet[0] / nu0
     d1 = float(c @ jet[1])
+    turn_rate = float(np.linalg.norm(jet[1] - d1 * c)) / nu0
     d2 = 2.0 * float(c @ jet[2])
     y1 = d1 / nu0
     c0 = (d2 * nu0 - d1 * d1) / nu0**3
-    law = _Law(nu0, 0.5 * y1, c0)
+    if not all(math.isfinite(v) for v in (nu0, y1, c0)):
+        raise InputError(
+            "drift", f"the drift rate or its derivatives overflow at t = {t_k:g} s (nu0 = {nu0:g})"
+        )
+    law = _Law(nu0, 0.5 * y1, c0, turn_rate=turn_rate)
     if order == 3:
         from core.elliptic import identify_coefficients, solve_elliptic
 
@@ -141,23 +151,35 @@ class _Check:
         return np.where(np.isfinite(ratio), ratio, np.inf)
 
 
-def _end_of_interval(
-    check: _Check, checks: FloatArray, tolerance: float, min_len: float
-) -> float | None:
+def _end_of_interval(check: _Check, checks: FloatArray, tolerance: float) -> float | None:
     """First time the miss exceeds the tolerance, or ``None`` if every check passes.
 
     A failed check is bracketed by the last passing one, sub-divided once into
     ``_REFINE_POINTS`` and the crossing taken by linear interpolation of the miss inside the
-    final bracket (the miss grows convexly, so the interpolated end falls before the true one).
+    final bracket, kept only if the miss there is within the tolerance (else the last passing
+    sub-point): an interval never ends past the point where its check failed.
     """
     t_k = check.t_k
-    miss = check.miss(checks)
-    bad = miss > tolerance
-    if not np.any(bad):
-        return None
+    # Checks in growing batches: an interval usually ends within its first few dozen checks,
+    # while the list may run to the horizon.
+    begin, size = 0, 32
+    while True:
+        batch = checks[begin : begin + size]
+        if batch.size == 0:
+            return None
+        miss = check.miss(batch)
+        bad = miss > tolerance
+        if np.any(bad):
+            break
+        begin, size = begin + size, 2 * size
     first = int(np.argmax(bad))
-    lo, m_lo = (checks[first - 1], miss[first - 1]) if first > 0 else (t_k, 0.0)
-    hi, m_hi = checks[first], miss[first]
+    if first > 0:
+        lo, m_lo = batch[first - 1], miss[first - 1]
+    elif begin > 0:
+        lo, m_lo = checks[begin - 1], float(check.miss(checks[begin - 1 : begin])[0])
+    else:
+        lo, m_lo = t_k, 0.0
+    hi, m_hi = batch[first], miss[first]
     for _ in range(_REFINE_PASSES):
         sub = np.linspace(lo, hi, _REFINE_POINTS + 1)[1:-1]
         m_sub = check.miss(sub)
@@ -169,11 +191,12 @@ def _end_of_interval(
                 lo, m_lo = sub[i - 1], m_sub[i - 1]
         elif sub.size:
             lo, m_lo = sub[-1], m_sub[-1]
+    t_end = lo
     if np.isfinite(m_hi) and m_hi > m_lo:
-        t_end = lo + (tolerance - m_lo) / (m_hi - m_lo) * (hi - lo)
-    else:
-        t_end = lo
-    return float(max(t_end, t_k + min_len))
+        guess = lo + (tolerance - m_lo) / (m_hi - m_lo) * (hi - lo)
+        if lo < guess < hi and check.miss(np.array([guess]))[0] <= tolerance:
+            t_end = guess
+    return float(t_end)
 
 
 def solve_analytic(
@@ -207,13 +230,14 @@ def solve_analytic(
         ``method = "analytic"`` with the interval table.
     """
     horizon = float(t_s[-1])
-    step = check_step_s if check_step_s else (horizon / 100.0 if horizon > 0 else 1.0)
+    default_step = check_step_s if check_step_s else (horizon / 100.0 if horizon > 0 else 1.0)
     max_len = max_interval_s if max_interval_s else math.inf
-    min_len = step / _REFINE_POINTS**_REFINE_PASSES
     jumps = problem.history.jumps_s
-    jumps = jumps[(jumps > 0.0) & (jumps < horizon)]
+    jumps = jumps[(jumps > 0.0) & (jumps <= horizon)]
     kinks = problem.history.kinks_s
     kinks = kinks[(kinks > 0.0) & (kinks < horizon)]
+    stepped = problem.history.kind == "previous"
+    forced = 0
 
     intervals: list[Interval] = []
     laws: list[_Law] = []
@@ -224,25 +248,47 @@ def solve_analytic(
     q_k = np.array([1.0, 0.0, 0.0, 0.0])
     angle_k = 0.0
     while True:
-        parts = problem.parts(_dcm(q_k))
-        law, c = _local_law(problem, t_k, parts, representation)
+        if len(intervals) >= MAX_INTERVALS:
+            raise WorkLimitError(
+                "tolerance",
+                f"the analytic method needs more than {MAX_INTERVALS} intervals here:"
+                " loosen the tolerance or shorten the horizon",
+            )
+        # On a step history the interval cannot cross a jump: hold the value it starts with,
+        # so that the check at its end (the jump) sees the left limit.
+        local = replace(problem, history=problem.history.frozen_at(t_k)) if stepped else problem
+        parts = local.parts(_dcm(q_k))
+        law, c = _local_law(local, t_k, parts, representation)
+        # Checks every 1 % of the horizon by default, but never coarser than the dynamics
+        # allow: the true axis turns away from c at about |omega'_perp| / nu0 (and gravity
+        # turns in platform axes at the Earth rate).
+        pace = local.rate_rad_s + law.turn_rate
+        step = default_step
+        if not check_step_s and pace > 0.0:
+            step = min(step, _CHECK_FRACTION * max(tolerance, 1e-6) / pace)
+        min_len = step / _REFINE_POINTS**2
         caps = [(horizon, "end"), (t_k + max_len, "max_length")]
         j = int(np.searchsorted(jumps, t_k, side="right"))
         if j < jumps.size:
             caps.append((float(jumps[j]), "discontinuity"))
         tau_sing = law.tau_singular
         if math.isfinite(tau_sing):
-            caps.append((t_k + max(_SINGULARITY_MARGIN * tau_sing, min_len), "singularity"))
+            caps.append((t_k + _SINGULARITY_MARGIN * tau_sing, "singularity"))
         t_end, reason = min(caps)
         if t_end > t_k:
             checks = np.append(np.arange(t_k + step, t_end, step), t_end)
             if kinks.size:
                 checks = np.union1d(checks, kinks[(kinks > t_k) & (kinks < t_end)])
-            found = _end_of_interval(
-                _Check(problem, t_k, parts, c, law), checks, tolerance, min_len
-            )
+            found = _end_of_interval(_Check(local, t_k, parts, c, law), checks, tolerance)
             if found is not None and found < t_end:
-                t_end, reason = found, "tolerance"
+                if found - t_k >= min_len:
+                    t_end, reason = found, "tolerance"
+                else:
+                    # The miss exceeds the tolerance at once (nu0 = 0, or faster than the
+                    # checks can follow): take a short step anyway rather than stall, and
+                    # count it, since the tolerance is not met on it.
+                    t_end, reason = min(t_k + min_len, t_end), "min_length"
+                    forced += 1
         theta = float(law.nu_theta(np.array([t_end - t_k]))[1][0])
         branch, c1, c2 = liouville_branch(t_k, law.nu0, law.alpha, law.c0)
         elliptic = None
@@ -268,7 +314,7 @@ def solve_analytic(
         laws.append(law)
         quats.append(q_k)
         angles0.append(angle_k)
-        if t_end >= horizon:
+        if t_end >= horizon and not (reason == "discontinuity" and t_k < horizon):
             break
         half = 0.5 * theta
         q_k = quat_mul(q_k, np.concatenate([[math.cos(half)], math.sin(half) * c]))
@@ -276,7 +322,9 @@ def solve_analytic(
         angle_k += theta
         t_k = t_end
 
-    return _sample(problem, t_s, intervals, laws, quats, angles0)
+    sol = _sample(problem, t_s, intervals, laws, quats, angles0)
+    sol.stats["intervals_below_tolerance_not_met"] = float(forced)
+    return sol
 
 
 def _sample(

@@ -6,7 +6,7 @@ One root class, :class:`GyrodriftError`; bad input is :class:`InputError` (also 
 
 from __future__ import annotations
 
-__all__ = ["GyrodriftError", "InputError"]
+__all__ = ["GyrodriftError", "InputError", "WorkLimitError"]
 
 
 class GyrodriftError(Exception):
@@ -28,3 +28,11 @@ class InputError(GyrodriftError, ValueError):
         super().__init__(f"{parameter}: {message}")
         self.parameter = parameter
         self.message = message
+
+
+class WorkLimitError(InputError):
+    """The inputs are valid but would need more work than a solver allows (steps, intervals).
+
+    Raised before or during a run instead of letting it run unbounded; ``parameter`` names the
+    input to change (a looser ``tolerance``, a shorter horizon ``t_s``, a smaller ``drift``).
+    """

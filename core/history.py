@@ -45,6 +45,11 @@ class History:
         """Every time where the local derivatives stop being valid (jumps and kinks)."""
         return np.union1d(self.jumps_s, self.kinks_s)
 
+    def frozen_at(self, t: float) -> History:
+        """The value at ``t`` (after a jump there) held for ever: a ``previous`` history
+        between two of its jumps, so that a segment ending at a jump sees its left limit."""
+        return History("static", np.empty(0), self(t)[:1].copy())
+
     def covers(self, t_min: float, t_max: float) -> bool:
         if self.kind == "static":
             return True
@@ -110,7 +115,9 @@ def compile_history(history: AccelerationHistory) -> History:
         raise InputError("history.t_s", f"must be strictly increasing (index {first})")
     inner = t[1:-1]
     if kind == "previous":
-        jumps = inner[np.any(a[1:-1] != a[:-2], axis=1)]
+        # Every sample after the first whose value differs from the one before is a jump,
+        # the last one included (at the end of the span the value after it counts too).
+        jumps = t[1:][np.any(a[1:] != a[:-1], axis=1)]
         return History(kind, t, a, jumps_s=jumps)
     if kind == "linear":
         slopes = np.diff(a, axis=0) / np.diff(t)[:, None]

@@ -183,9 +183,13 @@ def liouville_branch(
     if q == 0.0:
         return "rational", 0.0, (t0 + 1.0 / alpha) if alpha != 0.0 else None
     k = math.sqrt(abs(q))
-    if c0 < 0.0:  # nu = c1 ch^-2(k (t - c2)), tanh(u0) = alpha / k
-        return "ch", c1, t0 + math.atanh(alpha / k) / k
-    if q > 0.0:  # nu = c1 sh^-2(k (t - c2)), coth(u0) = alpha / k
-        return "sh", c1, t0 + math.atanh(k / alpha) / k
+    if q > 0.0:
+        # ch: tanh(u0) = alpha / k; sh: coth(u0) = alpha / k. Both are
+        # u0 = log|(1 + alpha/k) / (1 - alpha/k)| / 2, with the small factor taken exactly.
+        one_minus, one_plus = (float(v) for v in _one_minus_plus(nu0, alpha, c0, np.asarray(k)))
+        with np.errstate(divide="ignore"):
+            u0 = 0.5 * float(np.log(abs(one_plus / one_minus)))
+        c2 = t0 + u0 / k if math.isfinite(u0) else None
+        return ("ch" if c0 < 0.0 else "sh"), c1, c2
     # nu = |c1| sin^-2(k (t - c2)), cot(phi0) = alpha / k, phi0 in (0, pi)
     return "sin", c1, t0 + math.atan2(k, alpha) / k

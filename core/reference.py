@@ -9,11 +9,13 @@ local error estimates of a smooth method are not valid.
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 
-from core.errors import GyrodriftError
+from core.errors import GyrodriftError, WorkLimitError
 from core.model import OutputSeries, Problem, chunks
 from core.quaternion import quat_apply, quat_apply_conj, quat_rotvec
 from core.types import DriftSolution
@@ -23,8 +25,20 @@ __all__ = ["solve_reference"]
 FloatArray = NDArray[np.float64]
 
 
-def _rhs(problem: Problem):  # type: ignore[no-untyped-def]
+MAX_RHS_EVALUATIONS = 1_000_000
+"""Work budget of one reference run (about half a minute here); beyond it the run stops with
+:class:`WorkLimitError` rather than running unbounded."""
+
+
+def _rhs(problem: Problem, budget: list[int]):  # type: ignore[no-untyped-def]
     def rhs(t: float, y: FloatArray) -> FloatArray:
+        budget[0] -= 1
+        if budget[0] < 0:
+            raise WorkLimitError(
+                "t_s",
+                f"the reference integration needs more than {MAX_RHS_EVALUATIONS} evaluations:"
+                " shorten the horizon or check the drift and acceleration magnitudes",
+            )
         q = y[:4] / np.sqrt(y[:4] @ y[:4])
         f = quat_apply_conj(q[None, :], problem.b(t))
         w = problem.polynomial(f)[0]
@@ -62,15 +76,20 @@ def solve_reference(
     """
     t_end = float(t_s[-1])
     breaks = problem.history.breaks_s
-    breaks = breaks[(breaks > 0.0) & (breaks < t_end)]
-    edges = np.concatenate([[0.0], breaks, [t_end]])
-    rhs = _rhs(problem)
+    # Restart at every break inside the span; a jump at the very end opens a last, empty
+    # segment so that the final output takes the value after it, as everywhere else.
+    inner = breaks[(breaks > 0.0) & (breaks < t_end)]
+    edges = np.concatenate([[0.0], inner, [t_end]])
+    if np.any(problem.history.jumps_s == t_end) and t_end > 0.0:
+        edges = np.append(edges, t_end)
+    budget = [MAX_RHS_EVALUATIONS]
+    stepped = problem.history.kind == "previous"
     y = np.array([1.0, 0.0, 0.0, 0.0, 0.0])
     out = OutputSeries(t_s.size)
 
-    def fill(part: slice, states: FloatArray) -> None:
+    def fill(seg: Problem, part: slice, states: FloatArray) -> None:
         q = states[:, :4] / np.linalg.norm(states[:, :4], axis=1)[:, None]
-        omega_p = problem.polynomial(quat_apply_conj(q, problem.b(t_s[part])))
+        omega_p = problem.polynomial(quat_apply_conj(q, seg.b(t_s[part])))
         out.omega_p[part] = omega_p
         out.nu[part] = np.linalg.norm(omega_p, axis=1)
         out.omega_i[part] = quat_apply(q, omega_p) @ problem.c_np0.T
@@ -83,6 +102,10 @@ def solve_reference(
         a, b = edges[k], edges[k + 1]
         last = k == edges.size - 2
         hi = t_s.size if last else int(np.searchsorted(t_s, b, side="left"))
+        # A step history is constant on each segment: hold the segment's own value, so that
+        # the stages at its right end see the left limit, not the next step.
+        seg = replace(problem, history=problem.history.frozen_at(a)) if stepped else problem
+        rhs = _rhs(seg, budget)
         if b > a:
             sol = solve_ivp(
                 rhs, (a, b), y, method="DOP853", rtol=rtol, atol=atol, dense_output=True
@@ -93,11 +116,11 @@ def solve_reference(
                 )
             nfev += int(sol.nfev)
             for part in chunks(lo, hi):
-                fill(part, sol.sol(t_s[part]).T)
+                fill(seg, part, sol.sol(t_s[part]).T)
             y = sol.y[:, -1]
         else:
             for part in chunks(lo, hi):
-                fill(part, np.broadcast_to(y, (part.stop - part.start, 5)))
+                fill(seg, part, np.broadcast_to(y, (part.stop - part.start, 5)))
         lo = hi
     return DriftSolution(
         method="numerical",

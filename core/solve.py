@@ -69,11 +69,30 @@ def _run(
     raise InputError("method", f"unknown method {method!r}")
 
 
-def _validate_options(tolerance: float, rtol: float) -> None:
+MAX_CHECKS = 10**6
+"""At most this many interval-end checks (``horizon / check_step_s``) or intervals
+(``horizon / max_interval_s``) may be asked for."""
+
+
+def _validate_options(
+    tolerance: float,
+    rtol: float,
+    t: FloatArray,
+    check_step_s: float | None = None,
+    max_interval_s: float | None = None,
+) -> None:
     if not (np.isfinite(tolerance) and 0.0 < tolerance < 1.0):
         raise InputError("tolerance", "must be in (0, 1)")
     if not (np.isfinite(rtol) and 1e-14 <= rtol <= 1e-3):
         raise InputError("rtol", "must be in [1e-14, 1e-3]")
+    horizon = float(t[-1])
+    for name, value in (("check_step_s", check_step_s), ("max_interval_s", max_interval_s)):
+        if value is None:
+            continue
+        if not (np.isfinite(value) and value > 0.0):
+            raise InputError(name, "must be a positive number of seconds")
+        if horizon / value > MAX_CHECKS:
+            raise InputError(name, f"asks for more than {MAX_CHECKS} steps over the horizon")
 
 
 def predict(
@@ -119,9 +138,9 @@ def predict(
     InputError
         Bad inputs, naming the parameter.
     """
-    _validate_options(tolerance, rtol)
-    problem = compile_model(model)
     t = _grid(t_s)
+    _validate_options(tolerance, rtol, t, check_step_s, max_interval_s)
+    problem = compile_model(model)
     _check_coverage(problem, t)
     return _run(problem, t, method, tolerance, representation, check_step_s, max_interval_s, rtol)
 
@@ -159,9 +178,9 @@ def compare(
     peak memory (tracing slows the code, so the two are not measured in the same run).
     Deviations are defined in :class:`core.types.Comparison`.
     """
-    _validate_options(tolerance, rtol)
-    problem = compile_model(model)
     t = _grid(t_s)
+    _validate_options(tolerance, rtol, t, check_step_s, max_interval_s)
+    problem = compile_model(model)
     _check_coverage(problem, t)
     analytic, ta, ma = _measure(
         lambda: _run(

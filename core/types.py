@@ -83,7 +83,8 @@ class AccelerationHistory:
         ``(A_N, A_E, A_D)`` at each sample; at rest ``(0, 0, -g)``.
     interpolation : {"linear", "cubic", "previous"}
         ``linear``: piecewise linear (kinks at the knots); ``cubic``: C2 not-a-knot
-        cubic spline; ``previous``: step, held from each sample to the next (jumps at the knots).
+        cubic spline (natural with fewer than four samples); ``previous``: step, held from each
+        sample to the next (jumps at the knots; at a jump the value after it).
     """
 
     t_s: FloatArray

@@ -26,7 +26,8 @@ def test_previous_holds_and_jumps() -> None:
     h = compile_history(AccelerationHistory(T, A, "previous"))
     np.testing.assert_allclose(h(np.array([9.999, 10.0, 25.0])), A[[0, 1, 2]])
     np.testing.assert_allclose(h.taylor(10.0, 2), [A[1], [0, 0, 0], [0, 0, 0]])
-    np.testing.assert_allclose(h.jumps_s, [10.0, 20.0])
+    # The last sample differs from the one before: a jump at the end of the span too.
+    np.testing.assert_allclose(h.jumps_s, [10.0, 20.0, 30.0])
 
 
 def test_cubic_taylor_is_the_spline() -> None:
