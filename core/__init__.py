@@ -20,7 +20,7 @@ Typical use from a bench script::
 """
 
 from core.earth import EARTH_RATE_RAD_S, STANDARD_GRAVITY_M_S2, normal_gravity
-from core.errors import GyrodriftError, InputError
+from core.errors import GyrodriftError, InputError, WorkLimitError
 from core.frames import dcm_from_quaternion, dcm_from_ypr, quaternion_from_dcm, rotvec_from_dcm
 from core.solve import MODEL_VERSION, compare, predict
 from core.types import (
@@ -40,6 +40,7 @@ __all__ = [
     "normal_gravity",
     "GyrodriftError",
     "InputError",
+    "WorkLimitError",
     "dcm_from_quaternion",
     "dcm_from_ypr",
     "quaternion_from_dcm",

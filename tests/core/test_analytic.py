@@ -192,3 +192,104 @@ def test_loose_tolerance_stays_finite() -> None:
     sol = core.predict(seed_scenario(), np.linspace(0.0, 1e5, 101), tolerance=0.9)
     assert np.all(np.isfinite(sol.nu_rad_s)) and np.all(np.isfinite(sol.drift_angle_rad))
     assert np.all(sol.nu_rad_s > 0.0)
+
+
+def test_drift_angles_compose_exactly_from_the_interval_table() -> None:
+    """E at each interval end is the product of Rot(axis_k, angle_k) over the table (scipy)."""
+    from scipy.spatial.transform import Rotation
+
+    model = seed_scenario()
+    coarse = core.predict(model, np.linspace(0.0, 1e4, 11))
+    ends = np.array([0.0] + [iv.t_end_s for iv in coarse.intervals])
+    sol = core.predict(model, ends)
+    assert [iv.t_end_s for iv in sol.intervals] == [iv.t_end_s for iv in coarse.intervals]
+    e = Rotation.identity()
+    for k, iv in enumerate(sol.intervals):
+        e = e * Rotation.from_rotvec(iv.axis * iv.rotation_angle_rad)
+        phi = sol.drift_angle_rad[k + 1]
+        # One rounding per composition: 1e-13 relative to the ~2e-2 rad angles.
+        np.testing.assert_allclose(phi, e.as_rotvec(), rtol=0, atol=1e-13 * np.linalg.norm(phi))
+
+
+def test_step_history_intervals_end_at_the_jumps_without_slivers() -> None:
+    g = core.normal_gravity(np.radians(47.23))
+    t_h = np.array([0.0, 300.0, 650.0, 1000.0])
+    a = np.array([[0, 0, -g], [2.0, 0, -g], [0, -1.0, -g], [0, -1.0, -g]])
+    base = seed_scenario()
+    model = core.PlatformModel(
+        base.site, base.attitude_np, base.drift, core.AccelerationHistory(t_h, a, "previous")
+    )
+    sol = core.predict(model, np.linspace(0.0, 1e3, 1001))
+    for jump in (300.0, 650.0):
+        before = [iv for iv in sol.intervals if iv.t_end_s == jump]
+        assert len(before) == 1 and before[0].end_reason == "discontinuity"
+        # The check at the jump sees the held value, so no interval ends just short of it.
+        assert not [iv for iv in sol.intervals if jump - 5.0 < iv.t_end_s < jump]
+
+
+def test_a_jump_at_the_horizon_is_honoured_by_both_methods() -> None:
+    g = core.normal_gravity(np.radians(47.23))
+    t_h = np.array([0.0, 500.0, 1000.0])
+    a = np.array([[0, 0, -g], [1.0, 0, -g], [0.0, 3.0, -g]])  # the last sample differs
+    base = seed_scenario()
+    model = core.PlatformModel(
+        base.site, base.attitude_np, base.drift, core.AccelerationHistory(t_h, a, "previous")
+    )
+    cmp = core.compare(model, np.linspace(0.0, 1e3, 101))
+    assert cmp.max_projection_deviation <= 1e-2
+    assert cmp.analytic.intervals[-1].t_start_s == 1e3  # an empty last interval after it
+
+
+def test_tiny_bias_near_a_blow_up_is_followed() -> None:
+    """omega_X = 1e-15 + 1e-9 fY^2 starts in the sin branch a few seconds from its pole."""
+    model = core.PlatformModel(
+        core.Site(np.radians(47.23)),
+        np.eye(3),
+        core.DriftPolynomial(
+            np.array([[0, 0, 0], [0, 2, 0]]), np.array([[1e-15, 0, 0], [1e-9, 0, 0]])
+        ),
+    )
+    cmp = core.compare(model, np.linspace(0.0, 1e4, 1001))
+    assert np.all(np.isfinite(cmp.analytic.nu_rad_s))
+    assert np.all(np.diff(cmp.analytic.rotation_angle_rad) >= 0.0)
+    assert cmp.max_projection_deviation <= 1e-2
+
+
+@pytest.mark.parametrize("horizon_s", [3e5, pytest.param(1e6, marks=pytest.mark.slow)])
+def test_tolerance_is_met_at_long_horizons(horizon_s: float) -> None:
+    model = seed_scenario()
+    t = np.linspace(0.0, horizon_s, 501)
+    analytic = core.predict(model, t, tolerance=1e-2)
+    reference = core.predict(model, t, method="numerical")
+    dev = np.max(np.abs(analytic.omega_platform_rad_s - reference.omega_platform_rad_s))
+    assert dev / reference.nu_rad_s.max() <= 1e-2
+    assert analytic.stats["intervals_below_tolerance_not_met"] == 0
+
+
+@pytest.mark.parametrize(
+    ("options", "parameter"),
+    [
+        ({"max_interval_s": -1.0}, "max_interval_s"),
+        ({"max_interval_s": 1e-3}, "max_interval_s"),
+        ({"check_step_s": 1e-7}, "check_step_s"),
+        ({"check_step_s": float("nan")}, "check_step_s"),
+        ({"tolerance": 0.0}, "tolerance"),
+        ({"tolerance": float("inf")}, "tolerance"),
+    ],
+)
+def test_bad_options_are_rejected_up_front(options: dict[str, float], parameter: str) -> None:
+    with pytest.raises(core.InputError) as err:
+        core.predict(seed_scenario(), np.linspace(0.0, 1e4, 11), **options)  # type: ignore[arg-type]
+    assert err.value.parameter == parameter
+
+
+def test_work_budgets_stop_runaway_runs(monkeypatch: pytest.MonkeyPatch) -> None:
+    import core.analytic
+    import core.reference
+
+    monkeypatch.setattr(core.analytic, "MAX_INTERVALS", 5)
+    monkeypatch.setattr(core.reference, "MAX_RHS_EVALUATIONS", 50)
+    t = np.linspace(0.0, 1e4, 11)
+    for method in ("analytic", "numerical"):
+        with pytest.raises(core.WorkLimitError):
+            core.predict(seed_scenario(), t, method=method)  # type: ignore[arg-type]
