@@ -215,6 +215,37 @@ def _history(req: PredictionRequest, t_out: FloatArray) -> core.AccelerationHist
     )
 
 
+def _check_rotation(
+    drift: core.DriftPolynomial,
+    history: core.AccelerationHistory | None,
+    gravity_m_s2: float | None,
+    t_end_s: float,
+    limit_rad: float,
+) -> None:
+    """Refuse a drift that turns the platform absurdly far: the cost of both methods grows with
+    the rotation (a coefficient in the wrong unit can ask for 1e17 rad, which never finishes).
+
+    ``|omega| <= sum_k |K_k| |f|^order_k``, with ``|f|`` at most the largest specific force.
+    """
+    if history is None:
+        f_max = float(gravity_m_s2 or 0.0)
+    else:
+        f_max = float(np.linalg.norm(history.specific_force_ned_m_s2, axis=1).max())
+    norms = np.linalg.norm(drift.coefficients, axis=1)
+    with np.errstate(over="ignore", invalid="ignore"):
+        terms = np.where(norms > 0.0, norms * f_max ** drift.powers.sum(axis=1), 0.0)
+        rate_rad_s = float(terms.sum())
+        rotation_rad = rate_rad_s * t_end_s
+    if not math.isfinite(rotation_rad) or rotation_rad > limit_rad:
+        raise InvalidRequest.at(
+            ("body", "drift"),
+            f"the drift rate can reach {rate_rad_s:.3g} rad/s, up to {rotation_rad:.3g} rad of "
+            f"rotation by t = {t_end_s:.6g} s; at most {limit_rad:g} rad allowed "
+            "(is a coefficient in the wrong unit?)",
+            "rotation_too_large",
+        )
+
+
 def _cache_key(canonical: dict[str, Any]) -> str:
     # orjson writes every float as its shortest round-trip repr (numpy arrays included), with
     # sorted keys: equal SI inputs give equal bytes, and no digit is lost.
@@ -242,6 +273,7 @@ def to_core_request(req: PredictionRequest, limits: Limits) -> CoreRequest:
             if req.gravity_m_s2 is not None
             else float(core.normal_gravity(site.latitude_rad, site.height_m))
         )
+    _check_rotation(drift, history, gravity, float(t_out[-1]), limits.max_rotation_rad)
     model = core.PlatformModel(
         site=site,
         attitude_np=attitude_np,

@@ -23,6 +23,9 @@ class Limits:
         Terms of the drift polynomial.
     max_horizon_s : float
         Latest output time, s.
+    max_rotation_rad : float
+        Bound on the platform's total drift rotation by the last output time, rad, as estimated
+        from the drift polynomial before computing (both methods cost in proportion to it).
     """
 
     max_samples: int = 1_000_000
@@ -30,3 +33,4 @@ class Limits:
     max_polynomial_order: int = 6
     max_terms: int = 64
     max_horizon_s: float = 1.0e7
+    max_rotation_rad: float = 1.0e4

@@ -47,6 +47,9 @@ class Settings(BaseSettings):
     max_polynomial_order: int = Field(6, ge=0, le=64)
     max_terms: int = Field(64, ge=1)
     max_horizon_s: float = Field(1.0e7, gt=0.0)
+    max_rotation_rad: float = Field(
+        1.0e4, gt=0.0, description="bound on the drift rotation by the last output time, rad"
+    )
 
     cache_bytes: int = Field(256 * MiB, ge=0, description="in-process LRU bound, bytes")
     compute_processes: int = Field(
@@ -101,4 +104,5 @@ class Settings(BaseSettings):
             max_polynomial_order=self.max_polynomial_order,
             max_terms=self.max_terms,
             max_horizon_s=self.max_horizon_s,
+            max_rotation_rad=self.max_rotation_rad,
         )

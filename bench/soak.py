@@ -111,6 +111,7 @@ class Tally:
     period = "before the outage"
     transport_errors: Counter[str] = field(default_factory=Counter)
     readiness: Counter[str] = field(default_factory=Counter)
+    rss_trend: list[list[int]] = field(default_factory=list)
 
     def add(self, kind: str, seconds: float, response: httpx.Response) -> None:
         self.latencies_s.setdefault(kind, []).append(seconds)
@@ -215,6 +216,11 @@ async def _soak(args: argparse.Namespace, replicas: list[Server], redis: RedisSe
             tally.period = "after the restart"
             events.append(f"redis started again (empty) at {time.perf_counter() - started:.1f} s")
 
+        async def sample_memory() -> None:
+            for k in range(1, 10):
+                await asyncio.sleep(max(0.0, started + k * args.seconds / 10 - time.perf_counter()))
+                tally.rss_trend.append([_tree_rss_bytes(r.process.pid) for r in replicas])
+
         async def probe() -> None:
             while time.perf_counter() < deadline:
                 for name, client in zip("AB", clients, strict=True):
@@ -231,7 +237,7 @@ async def _soak(args: argparse.Namespace, replicas: list[Server], redis: RedisSe
                         events.append(f"{name} {state} at {time.perf_counter() - started:.1f} s")
                 await asyncio.sleep(1.0)
 
-        await asyncio.gather(chaos(), probe(), *(worker() for _ in range(n)))
+        await asyncio.gather(chaos(), probe(), sample_memory(), *(worker() for _ in range(n)))
         elapsed = time.perf_counter() - started
         rss_end = [_tree_rss_bytes(r.process.pid) for r in replicas]
         held = [
@@ -283,12 +289,16 @@ def _report(
         print(f"  {period:<18} {dict(sorted(layers.items()))}")
     print(f"readyz states seen: {dict(sorted(tally.readiness.items()))}")
     print(f"5xx: {tally.server_errors}; transport errors: {dict(tally.transport_errors) or 0}")
-    for name, boot, start, end, cache in zip("AB", rss_boot, rss_start, rss_end, held, strict=True):
+    for k, (name, boot, start, end, cache) in enumerate(
+        zip("AB", rss_boot, rss_start, rss_end, held, strict=True)
+    ):
         print(
             f"replica {name} RSS (process + workers): boot {boot / MiB:.1f} MiB, "
             f"start {start / MiB:.1f} MiB, end {end / MiB:.1f} MiB "
             f"(end - start {(end - start) / MiB:+.1f} MiB); cache holds {cache / MiB:.1f} MiB"
         )
+        trend = [start, *(sample[k] for sample in tally.rss_trend), end]
+        print(f"  every tenth of the run, MiB: {' '.join(f'{v / MiB:.1f}' for v in trend)}")
 
 
 def main() -> None:

@@ -370,6 +370,18 @@ CASES: list[tuple[str, Mutation, list[Any], str]] = [
         ["body", "drift", "terms", 0, "powers", 0],
         "int_type",
     ),
+    (
+        "coefficient absurdly large",
+        _set("drift.terms.2.coefficients", [3e-8, 1.1e-7, -5.9e14]),
+        ["body", "drift"],
+        "rotation_too_large",
+    ),
+    (
+        "order 6 in g with huge coefficient",
+        _set("drift.terms.1", {"powers": [0, 0, 6], "coefficients": [1e-3, 0.0, 0.0]}),
+        ["body", "drift"],
+        "rotation_too_large",
+    ),
     ("method null", _set("method", None), ["body", "method"], "literal_error"),
     ("tolerance as string", _set("tolerance", "0.01"), ["body", "tolerance"], "float_type"),
     ("compare as 1", _set("compare", 1), ["body", "compare"], "bool_type"),
