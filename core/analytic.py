@@ -367,15 +367,6 @@ def _sample(
         out.omega_i[part] = quat_apply(q, out.omega_p[part]) @ problem.c_np0.T
         out.angle[part] = angle_start[idx] + theta
         out.phi[part] = quat_rotvec(q)
-    return DriftSolution(
-        method="analytic",
-        t_s=t_s,
-        nu_rad_s=out.nu,
-        omega_platform_rad_s=out.omega_p,
-        omega_inertial_rad_s=out.omega_i,
-        rotation_angle_rad=out.angle,
-        drift_angle_rad=out.phi,
-        intervals=tuple(intervals),
-        gravity_m_s2=problem.gravity_m_s2,
-        stats={"intervals": float(len(intervals))},
+    return out.solution(
+        "analytic", t_s, problem, {"intervals": float(len(intervals))}, tuple(intervals)
     )

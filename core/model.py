@@ -18,7 +18,7 @@ from core.errors import InputError
 from core.history import History, compile_history, static_history
 from core.polynomial import CompiledPolynomial, compile_polynomial, compose_jet
 from core.quaternion import cross
-from core.types import PlatformModel
+from core.types import DriftSolution, Interval, PlatformModel
 
 __all__ = ["Problem", "compile_model", "rotate_by_transpose", "chunks", "OutputSeries"]
 
@@ -43,6 +43,27 @@ class OutputSeries:
         self.omega_i = np.empty((n, 3))
         self.angle = np.empty(n)
         self.phi = np.empty((n, 3))
+
+    def solution(
+        self,
+        method: str,
+        t_s: FloatArray,
+        problem: Problem,
+        stats: dict[str, float],
+        intervals: tuple[Interval, ...] = (),
+    ) -> DriftSolution:
+        return DriftSolution(
+            method=method,
+            t_s=t_s,
+            nu_rad_s=self.nu,
+            omega_platform_rad_s=self.omega_p,
+            omega_inertial_rad_s=self.omega_i,
+            rotation_angle_rad=self.angle,
+            drift_angle_rad=self.phi,
+            intervals=intervals,
+            gravity_m_s2=problem.gravity_m_s2,
+            stats=stats,
+        )
 
 
 def rotate_by_transpose(axis: FloatArray, angle: FloatArray, v: FloatArray) -> FloatArray:

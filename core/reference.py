@@ -122,15 +122,6 @@ def solve_reference(
             for part in chunks(lo, hi):
                 fill(seg, part, np.broadcast_to(y, (part.stop - part.start, 5)))
         lo = hi
-    return DriftSolution(
-        method="numerical",
-        t_s=t_s,
-        nu_rad_s=out.nu,
-        omega_platform_rad_s=out.omega_p,
-        omega_inertial_rad_s=out.omega_i,
-        rotation_angle_rad=out.angle,
-        drift_angle_rad=out.phi,
-        intervals=(),
-        gravity_m_s2=problem.gravity_m_s2,
-        stats={"nfev": float(nfev), "segments": float(edges.size - 1)},
+    return out.solution(
+        "numerical", t_s, problem, {"nfev": float(nfev), "segments": float(edges.size - 1)}
     )
