@@ -36,10 +36,12 @@ root and root difference is taken from the form in which it is exact: the distan
 ``~ -p / h`` keep full relative precision. The Jacobi functions come from the descending Gauss
 transformation run on ``m`` for ``m <= 1/2`` and, for ``m > 1/2``, on ``1 - m`` at imaginary
 argument (Jacobi's imaginary transformation, real in ``sinh``/``asinh``), so that ``m`` within
-``1e-300`` of 1 costs nothing; only ``[0, K/2]`` is evaluated directly, the quarter-period shift
-(``sn(K - y) = cd y``, ``cn(K - y) = k' sd y``, ``dn(K - y) = k' nd y``) giving the rest with
-relative precision up to the zeros of ``cn``. The initial phase is Carlson's ``RF`` of root
-differences, never an ``arcsin`` of a number near one.
+``1e-300`` of 1 costs nothing. The phase is carried as ``q K + f`` (integer ``q``, ``|f| <= K/2``),
+the offset from the nearer of the anchors ``0`` and ``K``; the functions are evaluated at ``|f|``
+and moved to the anchor ``K`` by the quarter-period shift (``sn, cn, dn (K - y) = cd y,
+k' sd y, k' nd y``), and the initial offset is Carlson's ``RF`` of root differences from
+whichever anchor is nearer (``K - F(phi) = sqrt(1 - S) RF(m1 S, m1, 1 - m S)``,
+``S = sn^2``): a start or a pass close to a turning point keeps its relative precision.
 
 ``theta = integral_0^tau nu`` uses antiderivatives of each ``G`` that are sums of non-negative
 Carlson ``RD`` terms, e.g. ``integral_0^u sn^2 = sn^3 RD(cn^2, dn^2, 1) / 3`` and
@@ -50,7 +52,7 @@ order ``1 / m`` or ``1 / (1 - m)`` cancels. Below an eighth of the radius of con
 Taylor series of ``nu`` at ``tau = 0`` (where two antiderivatives would be differenced at
 nearby points) ``theta`` is the integral of that series, 30 terms from eq. (B).
 
-Accuracy (measured against a 60-digit Taylor integration on every configuration and on 1000
+Accuracy (measured against a 60-digit Taylor integration on every configuration and on 1500
 random ones): ``nu`` and ``theta`` to a few 1e-14 relative. Two losses are the problem's own:
 near a blow-up or a zero at ``tau*`` the relative error grows like ``1e-16 tau* / |tau* - tau|``
 (the rounding of the time itself), and an orbit passing near a double root of ``f`` moves by as
@@ -63,6 +65,7 @@ from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -152,25 +155,14 @@ def _jacobi_core(y: FloatArray, m: float, m1: float) -> tuple[FloatArray, FloatA
     return sn, cn, np.sqrt(cn * cn + m1 * sn * sn)
 
 
-def _jacobi(
-    x: FloatArray, m: float, m1: float, k: float
-) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """``sn, cn, dn`` for ``0 <= x <= K`` with full relative precision (``K`` may be ``inf``)."""
-    if m1 == 0.0:
-        e = np.exp(-x)
+def _jacobi_at(y: FloatArray, m: float, m1: float) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """``sn, cn, dn`` at an offset ``0 <= y <= K/2`` from an anchor (any ``y`` when ``m1 = 0``)."""
+    if m1 == 0.0:  # tanh, sech without overflow
+        e = np.exp(-y)
         e2 = e * e
         sech = 2.0 * e / (1.0 + e2)
-        return -np.expm1(-2.0 * x) / (1.0 + e2), sech, sech
-    flip = x > 0.5 * k
-    y = np.where(flip, k - x, x)
-    s, c, d = _jacobi_core(y, m, m1)
-    if not np.any(flip):
-        return s, c, d
-    r1 = math.sqrt(m1)
-    sn = np.where(flip, c / d, s)
-    cn = np.where(flip, r1 * s / d, c)
-    dn = np.where(flip, r1 / d, d)
-    return sn, cn, dn
+        return -np.expm1(-2.0 * y) / (1.0 + e2), sech, sech
+    return _jacobi_core(y, m, m1)
 
 
 # --------------------------------------------------------------------------------------------
@@ -184,51 +176,103 @@ def _rd(x: FloatArray, y: FloatArray | float, z: FloatArray | float) -> FloatArr
 
 
 def _kernel(
-    kind: Kind, x: FloatArray, m: float, m1: float, k: float
+    kind: Kind, y: FloatArray, at_k: NDArray[np.bool_], m: float, m1: float, integral: bool
 ) -> tuple[FloatArray, FloatArray, FloatArray | None]:
-    """``G(x)``, ``I0(x)`` (``I0' = G``) and, for ``cn2``, the tail ``integral_x^K G``.
+    """``G`` and its integral over the offset ``y`` from the nearer anchor of the phase.
 
-    Regular kernels have ``I0(0) = 0``; the pole kernels (``cs2``, ``cs2nd2``) have
-    ``I0(K) = 0`` (``-integral_x^K G``), or ``x - (coth x - 1)``-type forms when ``K = inf``.
-    ``cn2`` is centred at the top but may spend its time near the bottom, where ``G ~ m1``: there
-    the tail, anchored at the bottom, keeps the increments of ``theta`` exact.
+    ``psi`` lies at distance ``y <= K/2`` from the anchor ``0`` (``at_k`` false) or ``K``.
+    Returned: ``G(psi)``; ``A(y) = integral_0^y G`` from anchor 0 (for the pole kernels
+    ``-integral_y^K G``) or ``B(y) = integral_(K-y)^K G`` from anchor ``K``; and, for ``cn2``,
+    ``integral_y^K G`` too (meaningful on the anchor-0 side): centred at the top, ``cn2`` may
+    spend its time where ``G ~ e^(-2y)`` long before ``y = K/2`` when ``K`` is large. With
+    ``s, c, d`` the Jacobi functions at ``y`` and ``sn, cn, dn (K - y) = cd, k' sd, k' nd (y)``,
+    every term is non-negative: nothing cancels however small ``G`` is. The integrals (Carlson
+    ``RD``, the costly part) are formed only when ``integral`` is set, each where it is used.
     """
-    sn, cn, dn = _jacobi(x, m, m1, k)
+    s, c, d = _jacobi_at(y, m, m1)
+    s2, c2, d2 = s * s, c * c, d * d
+    near_0 = ~at_k
+    big = np.zeros_like(y)
     tail = None
+
+    def part(mask: NDArray[np.bool_], term: Callable[..., FloatArray]) -> FloatArray:
+        """``term(s, c, d, s2, c2, d2)`` where ``mask`` holds, 0 elsewhere."""
+        out = np.zeros_like(y)
+        if np.any(mask):
+            out[mask] = term(s[mask], c[mask], d[mask], s2[mask], c2[mask], d2[mask])
+        return out
+
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         if kind == "bounded-sn2":
-            g = sn * sn
-            i0 = sn**3 * _rd(cn * cn, dn * dn, 1.0) / 3.0
+            g = np.where(at_k, c2 / d2, s2)
+            if integral:  # anchor 0: integral_0^y sn^2; anchor K: integral_0^y cd^2
+                big = part(near_0, lambda s, c, d, s2, c2, d2: s2 * s * _rd(c2, d2, 1.0) / 3.0)
+                big += part(at_k, lambda s, c, d, s2, c2, d2: -m1 * s2 * s * _rd(c2, 1.0, d2) / 3.0)
+                big += np.where(at_k, y, 0.0)  # cd^2 = 1 - m1 sd^2
         elif kind == "bounded-cn2":
-            g = cn * cn
-            i0 = m1 * sn**3 * _rd(cn * cn, 1.0, dn * dn) / 3.0 + sn * cn / dn
-            if m1 == 0.0:  # sech^2: 1 - tanh
-                tail = cn * cn / (1.0 + sn)
-            else:  # m1 integral_0^(K-x) sd^2, with sn, cn, dn(K - x) = cd, k' sd, k' nd (x)
-                cd, sd = cn / dn, sn / dn
-                tail = m1 * cd**3 * _rd(m1 * sd * sd, 1.0, m1 / (dn * dn)) / 3.0
-        elif kind == "unbounded-sinh2":  # sc^2 at m = 1
-            g = (sn / cn) ** 2
-            i0 = sn**3 * _rd(dn * dn, 1.0, cn * cn) / 3.0
-        elif kind == "unbounded-cs2":
-            g = (cn / sn) ** 2
-            if m1 == 0.0:  # csch^2: -(coth x - 1)
-                i0 = -(cn * cn) / (sn * (1.0 + sn))
-            else:  # -integral_x^K cs^2
-                i0 = -m1 * cn**3 * _rd(dn * dn, m1, m1 * sn * sn) / 3.0
-        elif kind == "unbounded-cs2nd2":
-            g = (cn / (sn * dn)) ** 2
-            tail_cs = m1 * cn**3 * _rd(dn * dn, m1, m1 * sn * sn) / 3.0
-            cd, sd = cn / dn, sn / dn
-            tail_cd = cd**3 * _rd(m1 * sd * sd, m1 / (dn * dn), 1.0) / 3.0
-            i0 = -tail_cs - m * tail_cd
+            g = np.where(at_k, m1 * s2 / d2, c2)
+            if integral:  # m1 integral_0^y sd^2 (+ sn cd on the top side)
+                big = m1 * s2 * s * _rd(c2, 1.0, d2) / 3.0 + np.where(at_k, 0.0, s * c / d)
+                # integral_y^K cn^2 = m1 integral_0^(K-y) sd^2 (1 - tanh y = integral_y^inf sech^2)
+                if m1 == 0.0:
+                    tail = c2 / (1.0 + s)
+                else:
+                    tail = part(
+                        near_0,
+                        lambda s, c, d, s2, c2, d2: (
+                            m1 * (c / d) ** 3 * _rd(m1 * s2 / d2, 1.0, m1 / d2) / 3.0
+                        ),
+                    )
+        elif kind == "unbounded-sinh2":  # sc^2 at m = 1, K = inf
+            g = s2 / c2
+            if integral:
+                big = s2 * s * _rd(d2, 1.0, c2) / 3.0
+        elif kind in ("unbounded-cs2", "unbounded-cs2nd2"):
+            cd_weight = 0.0 if kind == "unbounded-cs2" else m  # G = cs^2 + m cd^2 about the pole
+
+            def to_k(
+                s: FloatArray,
+                c: FloatArray,
+                d: FloatArray,
+                s2: FloatArray,
+                c2: FloatArray,
+                d2: FloatArray,
+            ) -> FloatArray:
+                # -integral_y^K G: coth y - 1 at m = 1, else m1 integral_0^(K-y) sc^2, and
+                # m integral_y^K cd^2 = m integral_0^(K-y) sn^2
+                if m1 == 0.0:
+                    cs_part = c2 / (s * (1.0 + s))
+                else:
+                    cs_part = m1 * c2 * c * _rd(d2, m1, m1 * s2) / 3.0
+                if cd_weight == 0.0:
+                    return -cs_part
+                cd_part = (c / d) ** 3 * _rd(m1 * s2 / d2, m1 / d2, 1.0) / 3.0
+                return -cs_part - cd_weight * cd_part
+
+            def from_k(
+                s: FloatArray,
+                c: FloatArray,
+                d: FloatArray,
+                s2: FloatArray,
+                c2: FloatArray,
+                d2: FloatArray,
+            ) -> FloatArray:
+                # m1 integral_0^y sc^2 (+ m integral_0^y sn^2)
+                out = m1 * s2 * s * _rd(d2, 1.0, c2) / 3.0
+                if cd_weight == 0.0:
+                    return out
+                return out + cd_weight * s2 * s * _rd(c2, d2, 1.0) / 3.0
+
+            g = np.where(at_k, m1 * s2 / c2 + cd_weight * s2, c2 / s2 + cd_weight * c2 / d2)
+            if integral:
+                big = part(near_0, to_k) + part(at_k, from_k)
         else:  # pragma: no cover - guarded by the callers
             raise AssertionError(kind)
-    return np.asarray(g), np.asarray(i0), None if tail is None else np.asarray(tail)
+    return np.asarray(g), np.asarray(big), None if tail is None else np.asarray(tail)
 
 
 def _complete_i0(kind: Kind, m: float, m1: float) -> float:
-    """``I0(K)`` (the integral over a half period) for the periodic kernels."""
+    """``I0 = integral_0^K G`` of the regular kernels (0 for the pole kernels, by convention)."""
     if kind == "bounded-sn2":
         return float(elliprd(0.0, m1, 1.0)) / 3.0 if m1 > 0.0 else 0.0  # K = inf: unused
     if kind == "bounded-cn2":
@@ -309,8 +353,9 @@ class _Orbit:
     m1: float = math.nan
     k: float = math.nan  # K(m)
     omega: float = math.nan
-    psi0: float = 0.0
-    i0_half: float = 0.0  # I0(K)
+    q0: int = 0  # initial phase psi0 = q0 K + f0, |f0| <= K/2 (q0 = 0 when K = inf)
+    f0: float = 0.0
+    i0_half: float = 0.0  # integral_0^K G
     s_forward: float = math.inf  # first singular s > 0
     s_backward: float = -math.inf  # last singular s < 0
     singularity: Singularity = "none"
@@ -336,18 +381,17 @@ def _taylor(big_r: float, big_h: float, big_p: float, k1: float) -> tuple[tuple[
     return tuple(c), _TAYLOR_FRACTION * min(radius, 1e300)
 
 
-def _first_event(phase: float, psi0: float, k: float, forward: bool) -> float:
-    """Phase distance to the first ``psi = phase (mod 2K)`` after (or before) ``psi0``."""
-    if math.isinf(phase):
-        return math.inf
+def _event_distance(parity: int, q0: int, f0: float, k: float, forward: bool) -> float:
+    """Phase distance from ``q0 K + f0`` to the nearest ``q K`` with ``q = parity (mod 2)``."""
     if math.isinf(k):
-        d = phase - psi0 if forward else psi0 - phase
+        if parity == 1:
+            return math.inf
+        d = -f0 if forward else f0
         return d if d > 0.0 else math.inf
-    period = 2.0 * k
-    d = math.fmod((phase - psi0) if forward else (psi0 - phase), period)
-    if d <= 0.0:
-        d += period
-    return d
+    g = f0 if forward else -f0
+    if (q0 - parity) % 2 == 0:
+        return -g if g < 0.0 else 2.0 * k - g
+    return k - g
 
 
 def _jacobi_orbit(
@@ -357,29 +401,39 @@ def _jacobi_orbit(
     m: float,
     m1: float,
     omega2: float,
-    x0: float,
+    init: tuple[float, float, float],
     rising: bool,
     pars: tuple[float, float, float, float],
 ) -> _Orbit:
-    """Assemble an orbit from its kernel, initial phase ``x0`` in ``[0, K]`` and direction."""
+    """Assemble an orbit from its kernel, ``init = (sn^2, cn^2, dn^2)`` at the initial phase
+    (each from root differences, so exact) and the direction of motion."""
     k = _complete_k(m, m1)
-    increasing_on_0k = kind in ("bounded-sn2", "unbounded-sinh2")
-    psi0 = x0 if rising == increasing_on_0k else -x0
+    big_s, big_c, big_d = init
+    from_0 = math.sqrt(big_s) * float(elliprf(big_c, big_d, 1.0))  # F(phi0)
+    from_k = math.inf
+    if m1 > 0.0:  # K - F(phi0) directly: sn^2 of the complement is cn^2 / dn^2
+        from_k = math.sqrt(big_c) * float(elliprf(m1 * big_s, m1, big_d))
+    increasing = kind in ("bounded-sn2", "unbounded-sinh2")  # G rises from anchor 0 to K
+    sign = 1 if rising == increasing else -1
+    if from_0 <= from_k:
+        q0, f0 = 0, sign * from_0
+    else:
+        q0, f0 = sign, -sign * from_k
     omega = math.sqrt(omega2)
-    pole = {"unbounded-cs2": 0.0, "unbounded-cs2nd2": 0.0, "unbounded-sinh2": k}.get(kind)
-    bottom = 0.0 if increasing_on_0k else k
-    events: list[tuple[float, Singularity]] = []
-    if pole is not None:
-        events.append((pole, "blow-up"))
+    # (anchor parity, event): the pole of the pole kernels at anchor 0; a zero of nu at the
+    # bottom when the bottom is 0 (a simple root: at K = inf it is never reached)
+    events: list[tuple[int, Singularity]] = []
+    if kind in ("unbounded-cs2", "unbounded-cs2nd2"):
+        events.append((0, "blow-up"))
     if base_root.x == 0.0:
-        events.append((bottom, "zero"))
+        events.append((0 if increasing else 1, "zero"))
     fwd, bwd = math.inf, math.inf
     what: Singularity = "none"
-    for phase, name in events:
-        d = _first_event(phase, psi0, k, True)
-        if d < fwd:
-            fwd, what = d, name
-        bwd = min(bwd, _first_event(phase, psi0, k, False))
+    for parity, name in events:
+        dist = _event_distance(parity, q0, f0, k, True)
+        if dist < fwd:
+            fwd, what = dist, name
+        bwd = min(bwd, _event_distance(parity, q0, f0, k, False))
     big_r, big_h, big_p, k1 = pars
     coef, s_t = _taylor(big_r, big_h, big_p, k1)
     return _Orbit(
@@ -394,7 +448,8 @@ def _jacobi_orbit(
         m1=m1,
         k=k,
         omega=omega,
-        psi0=psi0,
+        q0=q0,
+        f0=f0,
         i0_half=_complete_i0(kind, m, m1),
         s_forward=fwd / omega,
         s_backward=-bwd / omega,
@@ -440,8 +495,10 @@ def _build_orbit(big_r: float, big_p: float, k1: float) -> _Orbit:
             return _elementary("exponential", pars)
         lo, hi = sorted([_ZERO, root], key=functools.cmp_to_key(_cmp))
         scale = _diff(hi, lo)
-        x0 = math.asinh(math.sqrt(-hi.xi / scale))
-        return _jacobi_orbit("unbounded-sinh2", hi, scale, 1.0, 0.0, 0.5 * big_h, x0, rising, pars)
+        t2 = -hi.xi / scale  # sinh^2(x0); tanh^2 = t2 / (1 + t2), sech^2 = 1 / (1 + t2)
+        init = (t2 / (1.0 + t2), 1.0 / (1.0 + t2), 1.0 / (1.0 + t2))
+        omega2 = 0.5 * big_h
+        return _jacobi_orbit("unbounded-sinh2", hi, scale, 1.0, 0.0, omega2, init, rising, pars)
     d_x = big_h * big_h - 4.0 * big_r * big_p
     d_xi = b * b - 4.0 * big_r * c0
     err_x = big_h * big_h + 4.0 * abs(big_r * big_p)
@@ -467,9 +524,9 @@ def _build_orbit(big_r: float, big_p: float, k1: float) -> _Orbit:
         span = _diff(top, e_out)
         m, m1 = scale / span, _diff(a, e_out) / span
         c2 = -a.xi / scale  # cn^2(x0) = (1 - a) / (b - a)
-        s2 = top.xi / scale
-        x0 = math.sqrt(s2) * float(elliprf(c2, m1 + m * c2, 1.0))
-        return _jacobi_orbit("bounded-cn2", a, scale, m, m1, -0.5 * big_r * span, x0, rising, pars)
+        init = (top.xi / scale, c2, m1 + m * c2)
+        omega2 = -0.5 * big_r * span
+        return _jacobi_orbit("bounded-cn2", a, scale, m, m1, omega2, init, rising, pars)
     if big_r <= 0.0:  # pragma: no cover - f(1) >= 0 forbids it
         raise AssertionError("unbounded motion with r <= 0")
     e2, e3 = below[-2], below[-3]
@@ -478,8 +535,8 @@ def _build_orbit(big_r: float, big_p: float, k1: float) -> _Orbit:
         return _elementary("rational", pars)
     m, m1 = _diff(e2, e3) / scale, _diff(a, e2) / scale
     y = -a.xi / scale  # cs^2(x0)
-    x0 = float(elliprf(y, y + m1, 1.0 + y))
-    return _jacobi_orbit("unbounded-cs2", a, scale, m, m1, 0.5 * big_r * scale, x0, rising, pars)
+    init = (1.0 / (1.0 + y), y / (1.0 + y), (y + m1) / (1.0 + y))
+    return _jacobi_orbit("unbounded-cs2", a, scale, m, m1, 0.5 * big_r * scale, init, rising, pars)
 
 
 def _bounded_sn2(
@@ -498,10 +555,9 @@ def _bounded_sn2(
     else:
         span = _diff(e_out, a)
         m, m1, omega2 = scale / span, _diff(e_out, top) / span, 0.5 * big_r * span
-    s2 = -a.xi / scale
-    c2 = top.xi / scale
-    x0 = math.sqrt(s2) * float(elliprf(c2, m1 + m * c2, 1.0))
-    return _jacobi_orbit("bounded-sn2", a, scale, m, m1, omega2, x0, rising, pars)
+    c2 = top.xi / scale  # sn^2(x0) = (1 - a) / (b - a)
+    init = (-a.xi / scale, c2, m1 + m * c2)
+    return _jacobi_orbit("bounded-sn2", a, scale, m, m1, omega2, init, rising, pars)
 
 
 def _complex_pair(
@@ -528,35 +584,40 @@ def _complex_pair(
         c2 = 4.0 * m1 * y / ((root + 1.0 - y) * ((1.0 + y) + root))
     else:
         c2 = (y - 1.0 + root) / ((1.0 + y) + root)
-    x0 = math.sqrt(s2) * float(elliprf(c2, m1 + m * c2, 1.0))
-    return _jacobi_orbit("unbounded-cs2nd2", _ZERO, amp, m, m1, 0.25 * g, x0, rising, pars)
+    init = (s2, c2, m1 + m * c2)
+    return _jacobi_orbit("unbounded-cs2nd2", _ZERO, amp, m, m1, 0.25 * g, init, rising, pars)
 
 
-def _antiderivative(orbit: _Orbit, psi: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """``G(psi)`` and ``I(psi) = j I0(K) + rem`` (``I' = G``), by parity and periodicity.
+def _antiderivative(
+    orbit: _Orbit, total: FloatArray, integral: bool = True
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """``G(psi)`` and ``I(psi) = j I0 + rem`` (``I' = G``) at ``psi = q0 K + total``.
 
-    ``j`` is an integer count and ``rem`` small where ``G`` is, so that differences of ``I``
-    are formed as ``(j1 - j0) I0(K) + (rem1 - rem0)`` without cancellation.
+    ``psi = q K + f`` with ``q`` integer and ``|f| <= K/2``; then ``I = q I0 + sign(f) A(|f|)``
+    (``q`` even) or ``q I0 + sign(f) B(|f|)`` (``q`` odd), so differences of ``I`` are formed
+    as ``(j1 - j0) I0 + (rem1 - rem0)`` with both remainders small where ``G`` is.
     """
     k = orbit.k
     if math.isfinite(k):
-        n = np.round(psi / (2.0 * k))
-        psi_r = psi - 2.0 * k * n
+        shift = np.round(total / k)
+        f = total - shift * k
+        q = orbit.q0 + shift
     else:
-        n = np.zeros_like(psi)
-        psi_r = psi
-    x = np.minimum(np.abs(psi_r), k)
-    g, i0, tail = _kernel(orbit.kind, x, orbit.m, orbit.m1, k)
-    sign = np.where(psi_r < 0.0, -1.0, 1.0)
+        f = total
+        q = np.full_like(total, float(orbit.q0))
+    at_k = np.mod(q, 2.0) == 1.0
+    sign = np.where(f < 0.0, -1.0, 1.0)
+    g, big, tail = _kernel(orbit.kind, np.abs(f), at_k, orbit.m, orbit.m1, integral)
     if tail is None:
-        return g, 2.0 * n, sign * i0
-    # both are sums of non-negative terms; the smaller keeps the differences exact
-    flip = tail < i0
-    return g, 2.0 * n + sign * flip, sign * np.where(flip, -tail, i0)
+        return g, q, sign * big
+    # anchor-0 side: integral to the other anchor when it is the smaller (A + tail = I0)
+    flip = ~at_k & (tail < big)
+    return g, q + sign * flip, sign * np.where(flip, -tail, big)
 
 
-def _evaluate(orbit: _Orbit, s: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """``x(s)`` and ``integral_0^s x`` (dimensionless), NaN outside the regular interval."""
+def _evaluate(orbit: _Orbit, s: FloatArray, theta: bool = True) -> tuple[FloatArray, FloatArray]:
+    """``x(s)`` and (if ``theta``) ``integral_0^s x``, dimensionless; NaN outside the regular
+    interval (and for the integral when not asked for)."""
     x = np.full(s.shape, np.nan)
     big_theta = np.full(s.shape, np.nan)
     ok = (s > orbit.s_backward) & (s < orbit.s_forward)
@@ -575,10 +636,15 @@ def _evaluate(orbit: _Orbit, s: FloatArray) -> tuple[FloatArray, FloatArray]:
         x[ok], big_theta[ok] = 1.0 / (u * u), t / u
     else:
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            psi = np.concatenate([[orbit.psi0], orbit.psi0 + orbit.omega * t])
-            g, j, rem = _antiderivative(orbit, psi)
+            if not theta:
+                g, _, _ = _antiderivative(orbit, orbit.f0 + orbit.omega * t, integral=False)
+                x[ok] = orbit.base + orbit.scale * g
+                return x, big_theta
+            total = np.concatenate([[orbit.f0], orbit.f0 + orbit.omega * t])
+            g, j, rem = _antiderivative(orbit, total)
             x[ok] = orbit.base + orbit.scale * g[1:]
-            increment = (j[1:] - j[0]) * orbit.i0_half + (rem[1:] - rem[0])
+            dj = j[1:] - j[0]
+            increment = np.where(dj == 0.0, 0.0, dj * orbit.i0_half) + (rem[1:] - rem[0])
             closed = orbit.base * t + (orbit.scale / orbit.omega) * increment
         small = np.abs(t) < orbit.s_taylor
         if np.any(small):
@@ -639,12 +705,12 @@ class EllipticSolution:
     _omega_s: float = field(repr=False)
     _orbit: _Orbit = field(repr=False)
 
-    def _eval(self, tau: ArrayLike) -> tuple[FloatArray, FloatArray]:
+    def _eval(self, tau: ArrayLike, theta: bool = True) -> tuple[FloatArray, FloatArray]:
         t = np.asarray(tau, dtype=float)
         if not np.all(np.isfinite(t)):
             raise InputError("tau", "must be finite")
         flat = np.atleast_1d(t).ravel()
-        x, big_theta = _evaluate(self._orbit, self._omega_s * flat)
+        x, big_theta = _evaluate(self._orbit, self._omega_s * flat, theta)
         outside = (flat >= self.tau_singular_s) | (flat <= self._orbit.s_backward / self._omega_s)
         x[outside] = np.nan
         big_theta[outside] = np.nan
@@ -666,7 +732,7 @@ class EllipticSolution:
         ndarray, shape of ``tau``, rad/s
             ``nu(tau)``; NaN outside the regular interval ``(tau_back, tau_singular_s)``.
         """
-        return self._eval(tau)[0]
+        return self._eval(tau, theta=False)[0]
 
     def theta(self, tau: ArrayLike) -> FloatArray:
         """Rotation angle ``integral_0^tau nu``.

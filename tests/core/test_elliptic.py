@@ -274,6 +274,7 @@ def test_bounded_orbit_is_periodic_over_several_periods() -> None:
         pytest.param((-2e-3, 0.1), id="sh-decaying"),
         pytest.param((1e-6, -1.0), id="ch"),
         pytest.param((-3e-3, -10.0), id="ch-decaying"),
+        pytest.param((-3e-3, -1e-3), id="ch-far-top"),  # top ~ 2000 nu0: sech^2 tail from t = 0
     ],
 )
 def test_liouville_limit(y1_r: tuple[float, float]) -> None:
@@ -286,17 +287,49 @@ def test_liouville_limit(y1_r: tuple[float, float]) -> None:
     assert rel(base.nu(tau), nu_l) < 1e-13
     assert rel(base.theta(tau), theta_l) < 1e-13
     # p -> 0 is smooth although the double root at 0 splits to opposite sides for p >< 0:
-    # the difference quotients for +p, -p and 2p agree to O(p) (+ rounding 1e-16 / 1e-8)
+    # the difference quotients for +p, -p and 2p agree to O(p), up to the rounding floor of a
+    # quotient: ~1e-14 relative error of nu / 1e-8 = 1e-6
     slopes = []
     for p_rel in (1e-8, -1e-8, 2e-8):
         nu_p = solve_elliptic(*physical(y1, r, p_rel)).nu(tau)
         slopes.append((nu_p - nu_l) / (p_rel * nu_l))
     scale = np.max(np.abs(slopes[0])) + 1e-300
-    assert np.max(np.abs(slopes[0] - slopes[1])) < 1e-4 * scale + 1e-9
-    assert np.max(np.abs(slopes[0] - slopes[2])) < 1e-4 * scale + 1e-9
+    assert np.max(np.abs(slopes[0] - slopes[1])) < 1e-4 * scale + 2e-6
+    assert np.max(np.abs(slopes[0] - slopes[2])) < 1e-4 * scale + 2e-6
     for p_rel in (1e-10, -1e-10):
-        nu_p = solve_elliptic(*physical(y1, r, p_rel)).nu(tau)
+        nu_p, theta_p = solve_elliptic(*physical(y1, r, p_rel)).nu_theta(tau)
         assert rel(nu_p, nu_l) < 1e-9 * (1.0 + scale)
+        assert rel(theta_p, theta_l) < 1e-9 * (1.0 + scale)
+
+
+@pytest.mark.parametrize("r_tiny", [1e-20, -1e-20])
+@pytest.mark.parametrize(
+    ("nu0", "y1", "p", "kind"),
+    [
+        pytest.param(NU0, 3e-4, 1e-8 * NU0, "unbounded-sinh2", id="growing"),
+        pytest.param(NU0, -3e-4, 1e-8 * NU0, "unbounded-sinh2", id="decaying-to-zero"),
+        pytest.param(NU0, -3e-4, -1e-8 * NU0, "unbounded-sinh2", id="decaying-to-root"),
+        # binary fractions: h = y0'^2 / 2 - p / nu0 = 0 exactly
+        pytest.param(2.0**-19, -(2.0**-12), 2.0**-44, "parabolic", id="parabola-to-zero"),
+    ],
+)
+def test_r_to_zero_limit(nu0: float, y1: float, p: float, kind: str, r_tiny: float) -> None:
+    # |r| nu0 ~ 2e-26 against y0'^2 ~ 1e-7: over this horizon the cubic term moves nu by ~1e-19,
+    # so the orbit with a root near +-1e19 nu0 (pole or cn^2 kernel, m within 1e-19 of 1) must
+    # equal the r = 0 law (sinh^2, or the parabola (1 + y0' tau / 2)^2) to rounding, also deep
+    # in the decay and next to the zero (relative error 1e-16 tau* / (tau* - tau) there).
+    exact = solve_elliptic(*from_energy(nu0, y1, 0.0, p))
+    near = solve_elliptic(*from_energy(nu0, y1, r_tiny, p))
+    assert exact.kind == kind and near.kind != kind
+    if exact.singularity == "zero":
+        assert near.singularity == "zero"
+        assert near.tau_singular_s == pytest.approx(exact.tau_singular_s, rel=1e-13)
+    t_end = min(1e4, exact.tau_singular_s)
+    tau = t_end * np.concatenate([np.linspace(0.0, 0.9, 10)[1:], 1.0 - np.logspace(-2, -5, 4)])
+    assert rel(near.nu(tau), exact.nu(tau)) < 1e-10
+    assert rel(near.theta(tau), exact.theta(tau)) < 1e-12
+    if kind == "parabolic":
+        np.testing.assert_allclose(exact.nu(tau), nu0 * (1.0 + 0.5 * y1 * tau) ** 2, rtol=1e-14)
 
 
 def test_elementary_kinds() -> None:
