@@ -48,7 +48,7 @@ class _Law:
 
     def nu_theta(self, tau: FloatArray) -> tuple[FloatArray, FloatArray]:
         if self.elliptic is not None:
-            return self.elliptic.nu(tau), self.elliptic.theta(tau)  # type: ignore[attr-defined]
+            return self.elliptic.nu_theta(tau)  # type: ignore[attr-defined,no-any-return]
         return liouville_nu_theta(self.nu0, self.alpha, self.c0, tau)
 
     @property
