@@ -293,3 +293,16 @@ def test_work_budgets_stop_runaway_runs(monkeypatch: pytest.MonkeyPatch) -> None
     for method in ("analytic", "numerical"):
         with pytest.raises(core.WorkLimitError):
             core.predict(seed_scenario(), t, method=method)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("representation", ["elliptic", "auto"])
+def test_eq7_representation_meets_the_tolerance(representation: str) -> None:
+    cmp = core.compare(seed_scenario(), np.linspace(0.0, 1e3, 1001), representation=representation)  # type: ignore[arg-type]
+    assert cmp.max_projection_deviation <= 1e-2
+    ivs = cmp.analytic.intervals
+    # On this scenario the identified e^-y coefficient is not negligible, so auto takes eq. (7).
+    assert all(iv.branch == "elliptic" and iv.elliptic is not None for iv in ivs)
+    # eq. (7) and eq. (8) share the axis and nu0 of each interval (the same local match).
+    liouville = core.predict(seed_scenario(), np.linspace(0.0, 1e3, 11)).intervals[0]
+    np.testing.assert_allclose(ivs[0].axis, liouville.axis, rtol=1e-15)
+    assert ivs[0].nu0_rad_s == liouville.nu0_rad_s
