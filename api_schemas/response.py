@@ -40,7 +40,10 @@ class Interval(BaseModel):
     rotation_angle_rad: float = Field(description="Finite rotation angle over the interval, rad.")
     nu0_rad_s: float = Field(description="Drift-rate magnitude at the interval start, rad/s.")
     end_reason: str = Field(
-        description="Why it ended: tolerance, max_length, discontinuity, singularity or end."
+        description=(
+            "Why it ended: tolerance, max_length, discontinuity, singularity, end, or min_length"
+            " (a short step taken where the miss exceeded the tolerance at once, e.g. nu0 = 0)."
+        )
     )
 
 

@@ -127,7 +127,8 @@ class Interval:
     ``sin`` (``c0 > 0, c1 < 0``), ``rational`` (``c1 = 0``: ``nu = 2 / (c0 (t - c2)^2)``),
     ``exponential`` (``c0 = 0``: ``nu = nu0 exp(y0' (t - t_start))``), ``zero`` (``nu0 = 0``) or
     ``elliptic`` (eq. 7). ``c1``, ``c2`` are ``None`` where the branch has no such constant.
-    ``end_reason``: ``tolerance``, ``max_length``, ``discontinuity``, ``singularity`` or ``end``.
+    ``end_reason``: ``tolerance``, ``max_length``, ``discontinuity``, ``singularity``, ``end`` or
+    ``min_length`` (a short step where the miss exceeded the tolerance at once).
     """
 
     t_start_s: float
