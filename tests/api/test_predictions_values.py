@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import copy
-import importlib.util
 import math
 from typing import Any
 
@@ -192,9 +191,6 @@ async def test_explicit_output_times(api: httpx.AsyncClient, vectors: dict[str, 
     )
 
 
-@pytest.mark.skipif(
-    importlib.util.find_spec("core.elliptic") is None, reason="core.elliptic (eq. 7) not landed"
-)
 @pytest.mark.parametrize("representation", ["elliptic", "auto"])
 async def test_other_representations_stay_within_one_percent(
     api: httpx.AsyncClient, vectors: dict[str, Any], representation: str

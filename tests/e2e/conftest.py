@@ -89,16 +89,18 @@ def server() -> Iterator[Server]:
     stop_server(s)
 
 
+LIMITED_SETTINGS = {
+    "GYRODRIFT_COMPUTE_PROCESSES": "1",
+    "GYRODRIFT_MAX_BODY_BYTES": "65536",
+    "GYRODRIFT_MAX_SAMPLES": "100",
+    "GYRODRIFT_MAX_OUTPUT_POINTS": "500",
+    "GYRODRIFT_MAX_HORIZON_S": "10000",
+}
+"""Small limits, so that the limit checks and the fuzzing stay cheap."""
+
+
 @pytest.fixture(scope="module")
 def limited_server() -> Iterator[Server]:
-    s = start_server(
-        {
-            "GYRODRIFT_COMPUTE_PROCESSES": "1",
-            "GYRODRIFT_MAX_BODY_BYTES": "65536",
-            "GYRODRIFT_MAX_SAMPLES": "100",
-            "GYRODRIFT_MAX_OUTPUT_POINTS": "500",
-            "GYRODRIFT_MAX_HORIZON_S": "10000",
-        }
-    )
+    s = start_server(LIMITED_SETTINGS)
     yield s
     stop_server(s)

@@ -9,7 +9,6 @@ expects the 401.
 
 from __future__ import annotations
 
-import importlib.util
 from collections.abc import Iterator
 from typing import Any
 
@@ -19,34 +18,17 @@ from hypothesis import HealthCheck, settings
 
 from app.main import create_app
 from app.settings import Settings
-from tests.e2e.conftest import Server, start_server, stop_server
+from tests.e2e.conftest import LIMITED_SETTINGS, Server, start_server, stop_server
 
 schema = schemathesis.openapi.from_dict(create_app().openapi())
 
 API_KEY = "schemathesis-key-0123456789"
 keyed_schema = schemathesis.openapi.from_dict(create_app(Settings(api_keys=API_KEY)).openapi())
 
-# The core's eq. (7) module is still to come; until it lands those requests fail inside the core.
-ELLIPTIC_AVAILABLE = importlib.util.find_spec("core.elliptic") is not None
-
-
-def _needs_elliptic(case: schemathesis.Case[Any]) -> bool:
-    body = case.body if isinstance(case.body, dict) else {}
-    return body.get("representation") in ("elliptic", "auto")
-
 
 @pytest.fixture(scope="module")
 def keyed_server() -> Iterator[Server]:
-    s = start_server(
-        {
-            "GYRODRIFT_COMPUTE_PROCESSES": "1",
-            "GYRODRIFT_MAX_BODY_BYTES": "65536",
-            "GYRODRIFT_MAX_SAMPLES": "100",
-            "GYRODRIFT_MAX_OUTPUT_POINTS": "500",
-            "GYRODRIFT_MAX_HORIZON_S": "10000",
-            "GYRODRIFT_API_KEYS": API_KEY,
-        }
-    )
+    s = start_server(LIMITED_SETTINGS | {"GYRODRIFT_API_KEYS": API_KEY})
     yield s
     stop_server(s)
 
@@ -56,8 +38,6 @@ def keyed_server() -> Iterator[Server]:
 def test_no_input_makes_a_server_error(
     case: schemathesis.Case[Any], limited_server: Server
 ) -> None:
-    if _needs_elliptic(case) and not ELLIPTIC_AVAILABLE:
-        return
     response = case.call(base_url=limited_server.base_url, timeout=60)
     assert response.status_code < 500, (response.status_code, response.text[:500])
     # The contract has rules across fields (increasing times, coverage) that a JSON schema cannot
@@ -70,8 +50,6 @@ def test_no_input_makes_a_server_error(
 def test_with_api_keys_no_input_makes_a_server_error(
     case: schemathesis.Case[Any], keyed_server: Server
 ) -> None:
-    if _needs_elliptic(case) and not ELLIPTIC_AVAILABLE:
-        return
     response = case.call(base_url=keyed_server.base_url, timeout=60, headers={"X-API-Key": API_KEY})
     assert response.status_code < 500, (response.status_code, response.text[:500])
     assert response.status_code != 401, response.text[:300]
