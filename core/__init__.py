@@ -15,14 +15,16 @@ Typical use from a bench script::
     )
     t = np.linspace(0, 1e3, 1001)
     sol = core.predict(model, t)                 # analytic interval propagation
+    fast = core.predict(model, t, method="picard")  # exact Chebyshev-Picard iteration
     ref = core.predict(model, t, method="numerical")
     cmp = core.compare(model, t)                 # both, with deviations and cost ratios
 """
 
+from core.cost import WorkEstimate, choose_method, estimate_work
 from core.earth import EARTH_RATE_RAD_S, STANDARD_GRAVITY_M_S2, normal_gravity
 from core.errors import GyrodriftError, InputError, WorkLimitError
 from core.frames import dcm_from_quaternion, dcm_from_ypr, quaternion_from_dcm, rotvec_from_dcm
-from core.solve import MODEL_VERSION, compare, predict
+from core.solve import METHODS, MODEL_VERSION, compare, predict, relative_rotation_angle
 from core.types import (
     AccelerationHistory,
     Comparison,
@@ -35,6 +37,11 @@ from core.types import (
 
 __all__ = [
     "MODEL_VERSION",
+    "METHODS",
+    "WorkEstimate",
+    "choose_method",
+    "estimate_work",
+    "relative_rotation_angle",
     "EARTH_RATE_RAD_S",
     "STANDARD_GRAVITY_M_S2",
     "normal_gravity",

@@ -5,19 +5,29 @@ from __future__ import annotations
 import time
 import tracemalloc
 from collections.abc import Callable
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy.spatial.transform import Rotation
 
 from core.analytic import solve_analytic
+from core.cost import choose_method
 from core.errors import InputError
 from core.model import Problem, compile_model
 from core.reference import solve_reference
-from core.types import Comparison, DriftSolution, Method, PlatformModel, Representation
+from core.types import (
+    Comparison,
+    DriftSolution,
+    Method,
+    PlatformModel,
+    Representation,
+    SolverName,
+)
 
-__all__ = ["MODEL_VERSION", "predict", "compare"]
+__all__ = ["MODEL_VERSION", "METHODS", "predict", "compare", "relative_rotation_angle"]
 
-MODEL_VERSION = "gyrodrift-core/1"
+MODEL_VERSION = "gyrodrift-core/2"
 """Changes whenever a result for the same inputs may change; part of the HTTP cache key."""
 
 FloatArray = NDArray[np.float64]
@@ -45,28 +55,52 @@ def _check_coverage(problem: Problem, t: FloatArray) -> None:
         )
 
 
-def _run(
-    problem: Problem,
-    t: FloatArray,
-    method: Method,
-    tolerance: float,
-    representation: Representation,
-    check_step_s: float | None,
-    max_interval_s: float | None,
-    rtol: float,
-) -> DriftSolution:
-    if method == "analytic":
-        return solve_analytic(
-            problem,
-            t,
-            tolerance=tolerance,
-            representation=representation,
-            check_step_s=check_step_s,
-            max_interval_s=max_interval_s,
-        )
-    if method == "numerical":
-        return solve_reference(problem, t, rtol=rtol)
-    raise InputError("method", f"unknown method {method!r}")
+class _Options(NamedTuple):
+    tolerance: float
+    representation: Representation
+    check_step_s: float | None
+    max_interval_s: float | None
+    rtol: float
+
+
+def _analytic(problem: Problem, t: FloatArray, o: _Options) -> DriftSolution:
+    return solve_analytic(
+        problem,
+        t,
+        tolerance=o.tolerance,
+        representation=o.representation,
+        check_step_s=o.check_step_s,
+        max_interval_s=o.max_interval_s,
+    )
+
+
+def _numerical(problem: Problem, t: FloatArray, o: _Options) -> DriftSolution:
+    return solve_reference(problem, t, rtol=o.rtol)
+
+
+def _picard(problem: Problem, t: FloatArray, o: _Options) -> DriftSolution:
+    from core.picard import solve_picard
+
+    return solve_picard(problem, t)
+
+
+METHODS: dict[str, Callable[[Problem, FloatArray, _Options], DriftSolution]] = {
+    "analytic": _analytic,
+    "numerical": _numerical,
+    "picard": _picard,
+}
+"""Every solver, by name (as scipy's ``solve_ivp`` keeps its ``METHODS``); ``auto`` is not a
+solver but a choice among them, made by :func:`core.cost.choose_method`."""
+
+REPRESENTATIONS = ("liouville", "elliptic", "auto")
+
+
+def _resolve(model: PlatformModel, t: FloatArray, method: Method, tolerance: float) -> SolverName:
+    if method == "auto":
+        return choose_method(model, t, tolerance)
+    if method not in METHODS:
+        raise InputError("method", f"unknown method {method!r}; one of {sorted(METHODS)} or auto")
+    return method
 
 
 MAX_CHECKS = 10**6
@@ -80,7 +114,12 @@ def _validate_options(
     t: FloatArray,
     check_step_s: float | None = None,
     max_interval_s: float | None = None,
+    representation: str = "liouville",
 ) -> None:
+    if representation not in REPRESENTATIONS:
+        raise InputError(
+            "representation", f"unknown representation {representation!r}; one of {REPRESENTATIONS}"
+        )
     if not (np.isfinite(tolerance) and 0.0 < tolerance < 1.0):
         raise InputError("tolerance", "must be in (0, 1)")
     if not (np.isfinite(rtol) and 1e-14 <= rtol <= 1e-3):
@@ -114,9 +153,12 @@ def predict(
         SI inputs; see :mod:`core.types` for frames.
     t_s : array_like, shape (n,), s
         Strictly increasing output times, ``>= 0``.
-    method : {"analytic", "numerical"}
+    method : {"analytic", "numerical", "picard", "auto"}
         ``analytic``: the paper's closed-form interval propagation; ``numerical``: the reference
-        integration of the true model.
+        integration of the true model (DOP853); ``picard``: Chebyshev-Picard iteration of the
+        true model over the whole horizon (exact, fast); ``auto``: the cheapest of ``analytic``
+        and ``picard`` that meets ``tolerance`` (:func:`core.cost.choose_method`). The
+        solution's ``method`` names the solver that ran.
     tolerance : float
         Analytic: an interval ends where ``|omega_true - c nu| > tolerance |omega_true|``.
     representation : {"liouville", "elliptic", "auto"}
@@ -139,10 +181,12 @@ def predict(
         Bad inputs, naming the parameter.
     """
     t = _grid(t_s)
-    _validate_options(tolerance, rtol, t, check_step_s, max_interval_s)
+    options = _Options(tolerance, representation, check_step_s, max_interval_s, rtol)
+    _validate_options(tolerance, rtol, t, check_step_s, max_interval_s, representation)
+    solver = _resolve(model, t, method, tolerance)
     problem = compile_model(model)
     _check_coverage(problem, t)
-    return _run(problem, t, method, tolerance, representation, check_step_s, max_interval_s, rtol)
+    return METHODS[solver](problem, t, options)
 
 
 def _measure(fn: Callable[[], DriftSolution]) -> tuple[DriftSolution, float, int]:
@@ -162,9 +206,20 @@ def _measure(fn: Callable[[], DriftSolution]) -> tuple[DriftSolution, float, int
     return sol, elapsed, max(int(peak - base), 1)
 
 
+def relative_rotation_angle(phi_a: FloatArray, phi_b: FloatArray) -> FloatArray:
+    """Angle of ``R(phi_a)^T R(phi_b)`` for rotation vectors (n, 3), rad, in ``[0, pi]``.
+
+    The difference of rotation vectors is not a distance between attitudes: it jumps by
+    ``2 pi`` where a rotation passes ``pi`` and the vector flips to its antipode.
+    """
+    rel = Rotation.from_rotvec(phi_a).inv() * Rotation.from_rotvec(phi_b)
+    return np.asarray(rel.magnitude(), dtype=np.float64)
+
+
 def compare(
     model: PlatformModel,
     t_s: ArrayLike,
+    method: Method = "analytic",
     *,
     tolerance: float = 1e-2,
     representation: Representation = "liouville",
@@ -172,26 +227,20 @@ def compare(
     max_interval_s: float | None = None,
     rtol: float = 1e-12,
 ) -> Comparison:
-    """Run the analytic method and the reference on one grid and compare them.
+    """Run ``method`` (``auto`` resolved) and the numerical reference on one grid; compare them.
 
-    Each method runs twice: once timed (``time.perf_counter``), once under ``tracemalloc`` for its
+    Each runs twice: once timed (``time.perf_counter``), once under ``tracemalloc`` for its
     peak memory (tracing slows the code, so the two are not measured in the same run).
     Deviations are defined in :class:`core.types.Comparison`.
     """
     t = _grid(t_s)
-    _validate_options(tolerance, rtol, t, check_step_s, max_interval_s)
+    options = _Options(tolerance, representation, check_step_s, max_interval_s, rtol)
+    _validate_options(tolerance, rtol, t, check_step_s, max_interval_s, representation)
+    solver = _resolve(model, t, method, tolerance)
     problem = compile_model(model)
     _check_coverage(problem, t)
-    analytic, ta, ma = _measure(
-        lambda: _run(
-            problem, t, "analytic", tolerance, representation, check_step_s, max_interval_s, rtol
-        )
-    )
-    reference, tr, mr = _measure(
-        lambda: _run(
-            problem, t, "numerical", tolerance, representation, check_step_s, max_interval_s, rtol
-        )
-    )
+    solution, ta, ma = _measure(lambda: METHODS[solver](problem, t, options))
+    reference, tr, mr = _measure(lambda: METHODS["numerical"](problem, t, options))
     scale = float(np.max(reference.nu_rad_s))
     scale = scale if scale > 0.0 else 1.0
 
@@ -199,19 +248,20 @@ def compare(
         return float(np.max(np.abs(a - b)) / scale)
 
     return Comparison(
-        analytic=analytic,
+        method=solver,
+        solution=solution,
         reference=reference,
-        max_projection_deviation=dev(analytic.omega_platform_rad_s, reference.omega_platform_rad_s),
+        max_projection_deviation=dev(solution.omega_platform_rad_s, reference.omega_platform_rad_s),
         max_inertial_projection_deviation=dev(
-            analytic.omega_inertial_rad_s, reference.omega_inertial_rad_s
+            solution.omega_inertial_rad_s, reference.omega_inertial_rad_s
         ),
-        max_nu_deviation=dev(analytic.nu_rad_s, reference.nu_rad_s),
+        max_nu_deviation=dev(solution.nu_rad_s, reference.nu_rad_s),
         max_drift_angle_deviation_rad=float(
-            np.max(np.linalg.norm(analytic.drift_angle_rad - reference.drift_angle_rad, axis=1))
+            np.max(relative_rotation_angle(solution.drift_angle_rad, reference.drift_angle_rad))
         ),
-        analytic_time_s=ta,
+        method_time_s=ta,
         reference_time_s=tr,
-        analytic_peak_memory_bytes=ma,
+        method_peak_memory_bytes=ma,
         reference_peak_memory_bytes=mr,
         time_ratio=tr / ta if ta > 0 else float("inf"),
         memory_ratio=mr / ma,

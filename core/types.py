@@ -22,6 +22,7 @@ __all__ = [
     "Interpolation",
     "Representation",
     "Method",
+    "SolverName",
     "Site",
     "DriftPolynomial",
     "AccelerationHistory",
@@ -34,7 +35,9 @@ __all__ = [
 FloatArray = NDArray[np.float64]
 Interpolation = Literal["linear", "cubic", "previous"]
 Representation = Literal["liouville", "elliptic", "auto"]
-Method = Literal["analytic", "numerical"]
+Method = Literal["analytic", "numerical", "picard", "auto"]
+"""``auto`` is resolved to one of the others before a solver runs (:func:`core.choose_method`)."""
+SolverName = Literal["analytic", "numerical", "picard"]
 
 
 @dataclass(frozen=True)
@@ -150,7 +153,8 @@ class DriftSolution:
 
     Attributes
     ----------
-    method : {"analytic", "numerical"}
+    method : {"analytic", "numerical", "picard"}
+        The method that produced the numbers.
     t_s : ndarray, shape (n,), s
     nu_rad_s : ndarray, shape (n,), rad/s
         Drift-rate magnitude ``|omega|``.
@@ -183,23 +187,25 @@ class DriftSolution:
 
 @dataclass(frozen=True)
 class Comparison:
-    """Analytic against reference on one grid.
+    """One method against the numerical reference on one grid.
 
     ``max_projection_deviation = max_t max_j |omega_j - omega_j_ref| / max_t nu_ref`` (platform
     axes); ``max_nu_deviation = max_t |nu - nu_ref| / max_t nu_ref``;
-    ``max_drift_angle_deviation_rad = max_t |phi - phi_ref|`` (Euclidean). Ratios are reference over
-    analytic: how many times cheaper the analytic method was.
+    ``max_drift_angle_deviation_rad = max_t angle(E^T E_ref)``, the angle of the rotation between
+    the two drift attitudes (not the difference of rotation vectors, which jumps by 2 pi where
+    the drift passes pi). Ratios are reference over ``method``: how many times cheaper it was.
     """
 
-    analytic: DriftSolution
+    method: str
+    solution: DriftSolution
     reference: DriftSolution
     max_projection_deviation: float
     max_inertial_projection_deviation: float
     max_nu_deviation: float
     max_drift_angle_deviation_rad: float
-    analytic_time_s: float
+    method_time_s: float
     reference_time_s: float
-    analytic_peak_memory_bytes: int
+    method_peak_memory_bytes: int
     reference_peak_memory_bytes: int
     time_ratio: float
     memory_ratio: float

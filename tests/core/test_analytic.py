@@ -44,11 +44,11 @@ def test_seed_scenario_within_a_factor_two_of_model_md(
     dev = cmp.max_projection_deviation
     assert dev <= tolerance  # the paper's claim: within 1 % at tolerance 1e-2
     assert model_dev / 2 <= dev <= 2 * model_dev
-    n = len(cmp.analytic.intervals)
+    n = len(cmp.solution.intervals)
     assert model_intervals / 2 <= n <= 2 * model_intervals
     assert cmp.max_nu_deviation <= dev
     if horizon_s == 1e3 and tolerance == 1e-2:
-        assert [iv.branch for iv in cmp.analytic.intervals] == ["sin"] * 3
+        assert [iv.branch for iv in cmp.solution.intervals] == ["sin"] * 3
 
 
 def test_deviation_shrinks_with_the_tolerance() -> None:
@@ -115,12 +115,12 @@ def test_degenerate_inputs_are_finite_and_close_to_the_reference(name: str) -> N
     model = _models_degenerate()[name]
     t = np.linspace(0.0, 1e4, 201)
     cmp = core.compare(model, t, tolerance=1e-2)
-    for sol in (cmp.analytic, cmp.reference):
+    for sol in (cmp.solution, cmp.reference):
         for series in (sol.nu_rad_s, sol.omega_platform_rad_s, sol.drift_angle_rad):
             assert np.all(np.isfinite(series))
     if name == "zero drift":
-        assert np.all(cmp.analytic.nu_rad_s == 0.0)
-        assert cmp.analytic.intervals[0].branch == "zero"
+        assert np.all(cmp.solution.nu_rad_s == 0.0)
+        assert cmp.solution.intervals[0].branch == "zero"
         return
     assert cmp.max_projection_deviation <= 1e-2
 
@@ -135,9 +135,9 @@ def test_step_history_ends_intervals_at_its_jumps() -> None:
     )
     t = np.linspace(0.0, 1e3, 1001)
     cmp = core.compare(model, t)
-    starts = [iv.t_start_s for iv in cmp.analytic.intervals]
+    starts = [iv.t_start_s for iv in cmp.solution.intervals]
     assert 300.0 in starts and 650.0 in starts
-    reasons = [iv.end_reason for iv in cmp.analytic.intervals]
+    reasons = [iv.end_reason for iv in cmp.solution.intervals]
     assert reasons.count("discontinuity") == 2
     assert cmp.max_projection_deviation <= 1e-2
 
@@ -182,8 +182,8 @@ def test_drift_that_starts_at_zero_is_followed() -> None:
         core.DriftPolynomial(np.array([[1, 0, 0]]), np.array([[1e-7, 2e-7, -1e-7]])),
     )
     cmp = core.compare(model, np.linspace(0.0, 1e4, 1001))
-    assert cmp.analytic.intervals[0].branch == "zero"
-    assert cmp.analytic.intervals[0].t_end_s > 0.0
+    assert cmp.solution.intervals[0].branch == "zero"
+    assert cmp.solution.intervals[0].t_end_s > 0.0
     assert cmp.max_projection_deviation <= 1e-2
 
 
@@ -237,7 +237,7 @@ def test_a_jump_at_the_horizon_is_honoured_by_both_methods() -> None:
     )
     cmp = core.compare(model, np.linspace(0.0, 1e3, 101))
     assert cmp.max_projection_deviation <= 1e-2
-    assert cmp.analytic.intervals[-1].t_start_s == 1e3  # an empty last interval after it
+    assert cmp.solution.intervals[-1].t_start_s == 1e3  # an empty last interval after it
 
 
 def test_tiny_bias_near_a_blow_up_is_followed() -> None:
@@ -250,8 +250,8 @@ def test_tiny_bias_near_a_blow_up_is_followed() -> None:
         ),
     )
     cmp = core.compare(model, np.linspace(0.0, 1e4, 1001))
-    assert np.all(np.isfinite(cmp.analytic.nu_rad_s))
-    assert np.all(np.diff(cmp.analytic.rotation_angle_rad) >= 0.0)
+    assert np.all(np.isfinite(cmp.solution.nu_rad_s))
+    assert np.all(np.diff(cmp.solution.rotation_angle_rad) >= 0.0)
     assert cmp.max_projection_deviation <= 1e-2
 
 
@@ -299,7 +299,7 @@ def test_work_budgets_stop_runaway_runs(monkeypatch: pytest.MonkeyPatch) -> None
 def test_eq7_representation_meets_the_tolerance(representation: str) -> None:
     cmp = core.compare(seed_scenario(), np.linspace(0.0, 1e3, 1001), representation=representation)  # type: ignore[arg-type]
     assert cmp.max_projection_deviation <= 1e-2
-    ivs = cmp.analytic.intervals
+    ivs = cmp.solution.intervals
     # On this scenario the identified e^-y coefficient is not negligible, so auto takes eq. (7).
     assert all(iv.branch == "elliptic" and iv.elliptic is not None for iv in ivs)
     # eq. (7) and eq. (8) share the axis and nu0 of each interval (the same local match).

@@ -1,0 +1,205 @@
+"""Up-front work estimates: which method is cheapest for a request, and what it will cost.
+
+Both are needed before any solver runs: ``method="auto"`` picks by them, and the service admits
+or sheds a request by them. They are estimates (a factor of a few either way), computed in
+milliseconds from the inputs alone, never a solve.
+
+What sets each method's cost
+----------------------------
+analytic
+    One interval per turn of the true drift axis by about the tolerance (the frozen-axis law
+    holds while the axis stays within ``tolerance`` of ``c``), one more per jump of a step
+    history. The axis turn is measured on the zeroth Picard iterate ``omega_0(t) = P(b(t))``
+    (the drift angles are small, so the true axis is within ``|phi|`` of it).
+picard
+    Nodes (windows times nodes per window) times sweeps, plus the output points.
+numerical
+    DOP853 steps: a few per radian of the fastest turn (Earth, the load, the drift itself), and
+    a restart at every break of the history.
+
+The per-unit costs are measured on this code (``bench/methods.py`` prints them) and kept
+deliberately round.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from core.earth import earth_rate_ned, normal_gravity
+from core.polynomial import compile_polynomial
+from core.types import Method, PlatformModel, SolverName
+
+__all__ = ["WorkEstimate", "estimate_work", "choose_method", "AUTO_MAX_INTERVALS"]
+
+FloatArray = NDArray[np.float64]
+
+# Seconds per unit of work (measured by bench/methods.py on a 2-core lab machine, rounded up).
+_ANALYTIC_S_PER_INTERVAL = 4.0e-4
+_ANALYTIC_S_PER_CHECK = 2.0e-6
+_PICARD_S_PER_NODE_SWEEP = 1.5e-6
+_PICARD_SWEEPS = 6
+_PICARD_S_PER_WINDOW = 2.0e-6
+_S_PER_OUTPUT_POINT = 1.5e-6  # sampling and encoding one output time, any method
+_NUMERICAL_S_PER_STEP = 2.5e-4  # one DOP853 step: 12 right-hand sides of python-level numpy
+_NUMERICAL_STEPS_PER_RAD = 8.0
+_NUMERICAL_S_PER_SEGMENT = 3.0e-3  # a restart: solver set-up and the first steps
+
+_AXIS_SAMPLES = 20_000  # at most this many times to measure the axis turn on
+_ANALYTIC_TURN_PER_TOLERANCE = 3.0  # an interval lasts about this many tolerances of axis turn
+_PICARD_NODES_PER_WINDOW = 12
+_PICARD_TURN_PER_WINDOW_RAD = 0.5  # gravity (Earth rate, the load) turn a window resolves
+
+AUTO_MAX_INTERVALS = 64
+"""``auto`` never takes the analytic method where it would need more intervals than this: past
+that the interval count, not the closed form, sets its cost, and ``picard`` is exact anyway."""
+
+
+@dataclass(frozen=True)
+class WorkEstimate:
+    """What a request will cost.
+
+    Attributes
+    ----------
+    method : {"analytic", "numerical", "picard"}
+        The method that will run (``auto`` resolved).
+    seconds : float
+        Estimated CPU seconds of the solve (not counting parsing).
+    analytic_intervals : float
+        Estimated interval count of the analytic method (whether or not it is the one used).
+    axis_turn_rad : float
+        Total turn of the zeroth-iterate drift axis over the horizon, rad.
+    """
+
+    method: SolverName
+    seconds: float
+    analytic_intervals: float
+    axis_turn_rad: float
+
+
+def _sample_times(model: PlatformModel, t_end: float) -> FloatArray:
+    rate = abs(model.earth_rate_rad_s)
+    n_earth = int(min(_AXIS_SAMPLES, max(64, math.ceil(rate * t_end / 0.02))))
+    t = np.linspace(0.0, t_end, n_earth)
+    if model.history is not None:
+        knots = np.asarray(model.history.t_s, dtype=float)
+        knots = knots[(knots >= 0.0) & (knots <= t_end)]
+        if knots.size > _AXIS_SAMPLES:
+            knots = knots[:: math.ceil(knots.size / _AXIS_SAMPLES)]
+        t = np.union1d(t, knots)
+    return t
+
+
+def _specific_force_ned(model: PlatformModel, t: FloatArray, gravity: float) -> FloatArray:
+    if model.history is None:
+        return np.broadcast_to(np.array([0.0, 0.0, -gravity]), (t.size, 3))
+    h = model.history
+    a = np.asarray(h.specific_force_ned_m_s2, dtype=float)
+    ht = np.asarray(h.t_s, dtype=float)
+    if h.interpolation == "previous":
+        idx = np.clip(np.searchsorted(ht, t, side="right") - 1, 0, ht.size - 1)
+        return a[idx]
+    # Linear between samples: for the estimate a cubic history is close enough to it.
+    return np.stack([np.interp(t, ht, a[:, j]) for j in range(3)], axis=1)
+
+
+def _axis_turn(model: PlatformModel, t: FloatArray) -> tuple[float, float]:
+    """(total turn of ``P(b(t))``'s direction over ``t``, rad; max ``|P(b)|``, rad/s)."""
+    lat = float(model.site.latitude_rad)
+    g = model.gravity_m_s2
+    gravity = float(normal_gravity(lat, model.site.height_m) if g is None else g)
+    w = earth_rate_ned(lat, model.earth_rate_rad_s)
+    speed = float(np.linalg.norm(w))
+    axis = w / speed if speed > 0.0 else np.array([0.0, 0.0, 1.0])
+    a = _specific_force_ned(model, t, gravity)
+    angle = (speed * t)[:, None]
+    along = (a @ axis)[:, None] * axis
+    c_in_a = along + np.cos(angle) * (a - along) + np.sin(angle) * np.cross(axis, a)
+    b = c_in_a @ np.asarray(model.attitude_np, dtype=float)  # C_np0^T C_in A, row-wise
+    with np.errstate(all="ignore"):
+        omega = compile_polynomial(model.drift)(b)
+        nu = np.linalg.norm(omega, axis=1)
+        unit = omega / np.where(nu > 0.0, nu, 1.0)[:, None]
+        dots = np.clip(np.einsum("ij,ij->i", unit[1:], unit[:-1]), -1.0, 1.0)
+        turn = float(np.sum(np.arccos(dots)))
+    nu_max = float(np.max(nu)) if nu.size else 0.0
+    return (turn if math.isfinite(turn) else math.inf), nu_max
+
+
+def _breaks(model: PlatformModel, t_end: float) -> tuple[int, int]:
+    """(jumps, kinks) of the history inside ``(0, t_end]``."""
+    h = model.history
+    if h is None:
+        return 0, 0
+    ht = np.asarray(h.t_s, dtype=float)
+    inside = int(np.count_nonzero((ht > 0.0) & (ht < t_end)))
+    if h.interpolation == "previous":
+        return inside, 0
+    if h.interpolation == "linear":
+        return 0, inside
+    return 0, 0
+
+
+def _costs(
+    model: PlatformModel, t_s: FloatArray, tolerance: float
+) -> tuple[dict[str, float], float, float]:
+    t_end = float(t_s[-1]) if t_s.size else 0.0
+    n_out = float(t_s.size)
+    turn, nu_max = _axis_turn(model, _sample_times(model, t_end))
+    jumps, kinks = _breaks(model, t_end)
+    intervals = 1.0 + jumps + turn / (_ANALYTIC_TURN_PER_TOLERANCE * max(tolerance, 1e-6))
+    checks = intervals * 40.0 + kinks
+    analytic = (
+        intervals * _ANALYTIC_S_PER_INTERVAL + checks * _ANALYTIC_S_PER_CHECK
+    ) + n_out * _S_PER_OUTPUT_POINT
+    # Gravity turn in platform axes: the Earth's, and the load's (measured on the samples).
+    gravity_turn = abs(model.earth_rate_rad_s) * t_end + turn
+    drift_turn = nu_max * t_end
+    windows = 1.0 + jumps + kinks + (gravity_turn + 10.0 * drift_turn) / _PICARD_TURN_PER_WINDOW_RAD
+    nodes = windows * _PICARD_NODES_PER_WINDOW
+    picard = (
+        nodes * _PICARD_SWEEPS * _PICARD_S_PER_NODE_SWEEP
+        + windows * _PICARD_S_PER_WINDOW
+        + n_out * _S_PER_OUTPUT_POINT
+    )
+    steps = 12.0 + _NUMERICAL_STEPS_PER_RAD * (gravity_turn + drift_turn)
+    numerical = (
+        steps * _NUMERICAL_S_PER_STEP
+        + (jumps + kinks + 1.0) * _NUMERICAL_S_PER_SEGMENT
+        + n_out * _S_PER_OUTPUT_POINT
+    )
+    costs = {"analytic": analytic, "picard": picard, "numerical": numerical}
+    return {k: (v if math.isfinite(v) else math.inf) for k, v in costs.items()}, intervals, turn
+
+
+def choose_method(model: PlatformModel, t_s: FloatArray, tolerance: float) -> SolverName:
+    """The method ``auto`` runs: the analytic method where it is cheap (few intervals) and
+    cheaper than ``picard``; otherwise ``picard``, which is exact."""
+    return estimate_work(model, t_s, "auto", tolerance).method
+
+
+def estimate_work(
+    model: PlatformModel, t_s: FloatArray, method: Method, tolerance: float, compare: bool = False
+) -> WorkEstimate:
+    """Estimated cost of solving ``model`` on ``t_s`` by ``method`` (``auto`` resolved).
+
+    With ``compare`` the numerical reference is added (each method runs twice: timed, then
+    under tracemalloc).
+    """
+    t = np.asarray(t_s, dtype=float)
+    costs, intervals, turn = _costs(model, t, tolerance)
+    used: SolverName
+    if method == "auto":
+        cheap = intervals <= AUTO_MAX_INTERVALS and costs["analytic"] <= costs["picard"]
+        used = "analytic" if cheap else "picard"
+    else:
+        used = method
+    seconds = costs[used]
+    if compare:
+        seconds = 2.0 * (seconds + (costs["numerical"] if used != "numerical" else 0.0))
+    return WorkEstimate(
+        method=used, seconds=seconds, analytic_intervals=intervals, axis_turn_rad=turn
+    )
