@@ -5,7 +5,7 @@ Data flows one way: request JSON -> :func:`parse_prediction_request` (validated)
 (JSON bytes). This package imports ``core``, never ``app``.
 """
 
-from api_schemas.convert import (
+from api_schemas.to_core import (
     DOCUMENT_VERSION,
     CoreRequest,
     encode_prediction,
