@@ -3,6 +3,10 @@
 ``ByteCache`` is the interface every layer implements: the in-process LRU here, Redis in
 ``app.shared_cache``. ``TieredCache`` puts the LRU in front of the shared layer and says which
 layer answered. Values are the exact response bytes, so a hit costs no re-serialization.
+
+No single entry may take more than a fraction of the LRU (``max_entry_bytes``, by default 1/8 of
+it): one huge result would otherwise evict everything else. Larger results are served but not
+kept; ``TieredCache.put`` says whether a result was stored anywhere.
 """
 
 from __future__ import annotations
@@ -22,10 +26,30 @@ __all__ = [
     "CacheHit",
     "Layer",
     "SingleFlight",
+    "is_prediction_document",
 ]
 
 Layer = Literal["memory", "redis"]
 T = TypeVar("T")
+
+
+def is_prediction_document(key: str, value: bytes) -> bool:
+    """Whether ``value`` looks like the ``Prediction`` document of ``key``, checked cheaply.
+
+    The document is written by ``api_schemas.encode_prediction`` (orjson, no whitespace) with
+    ``id`` as its first member, so it starts with ``{"id":"<key>",`` and ends with ``}``. That
+    refuses anything else stored under the key (garbage, another program's value, a value cut
+    short) in microseconds whatever its size; parsing it (orjson, about 110 MB/s on a float-array
+    document: 150 ms on the event loop for a 16 MiB one) would cost far more on every hit and
+    would catch only a document both well-framed and corrupted inside, which nothing writes.
+    """
+    return (
+        len(value) > len(key) + 10
+        and value.startswith(b'{"id":"')
+        and value[7 : 7 + len(key)] == key.encode("ascii", "replace")
+        and value[7 + len(key) : 9 + len(key)] == b'",'
+        and value.endswith(b"}")
+    )
 
 
 class ByteCache(Protocol):
@@ -33,7 +57,9 @@ class ByteCache(Protocol):
 
     async def get(self, key: str) -> bytes | None: ...
 
-    async def put(self, key: str, value: bytes) -> None: ...
+    async def put(self, key: str, value: bytes) -> bool:
+        """Store ``value``; whether it was stored."""
+        ...
 
 
 class SharedByteCache(ByteCache, Protocol):
@@ -41,6 +67,10 @@ class SharedByteCache(ByteCache, Protocol):
 
     @property
     def available(self) -> bool: ...
+
+    def accepts(self, size: int) -> bool:
+        """Whether a value of ``size`` bytes is within this layer's bound (if it answers)."""
+        ...
 
     async def ping(self) -> bool: ...
 
@@ -55,11 +85,16 @@ class CacheHit(NamedTuple):
 class LruByteCache:
     """In-process least-recently-used cache bounded by the total size of its values in bytes.
 
-    A value larger than the bound is not stored. Used from the event loop only (no locking).
+    A value larger than ``max_entry_bytes`` (by default 1/8 of ``max_bytes``) is not stored, so
+    that no single value can evict most of the others. Used from the event loop only (no locking).
     """
 
-    def __init__(self, max_bytes: int) -> None:
+    def __init__(self, max_bytes: int, max_entry_bytes: int | None = None) -> None:
         self.max_bytes = max_bytes
+        default_entry = max_bytes // 8
+        self.max_entry_bytes = min(
+            max_bytes, default_entry if max_entry_bytes is None else max_entry_bytes
+        )
         self.size_bytes = 0
         self._items: OrderedDict[str, bytes] = OrderedDict()
 
@@ -72,9 +107,13 @@ class LruByteCache:
             self._items.move_to_end(key)
         return value
 
-    async def put(self, key: str, value: bytes) -> None:
-        if len(value) > self.max_bytes:
-            return
+    def accepts(self, size: int) -> bool:
+        """Whether a value of ``size`` bytes would be stored."""
+        return size <= self.max_entry_bytes
+
+    async def put(self, key: str, value: bytes) -> bool:
+        if not self.accepts(len(value)):
+            return False
         old = self._items.pop(key, None)
         if old is not None:
             self.size_bytes -= len(old)
@@ -83,12 +122,14 @@ class LruByteCache:
         while self.size_bytes > self.max_bytes:
             _, evicted = self._items.popitem(last=False)
             self.size_bytes -= len(evicted)
+        return True
 
 
 class TieredCache:
     """The in-process LRU in front of an optional shared layer (Redis).
 
-    A hit in the shared layer is copied into the LRU; a ``put`` goes to both.
+    A hit in the shared layer is copied into the LRU; a ``put`` goes to both. The shared layer
+    answers only documents that pass ``is_prediction_document`` for their key (it checks them).
     """
 
     def __init__(self, memory: LruByteCache, shared: SharedByteCache | None = None) -> None:
@@ -108,20 +149,23 @@ class TieredCache:
         await self._put_memory(key, value)
         return CacheHit(value, "redis")
 
-    async def get(self, key: str) -> bytes | None:
-        hit = await self.lookup(key)
-        return None if hit is None else hit.value
+    def would_store(self, size: int) -> bool:
+        """Whether a result of ``size`` bytes is within the bound of some layer (the shared one
+        may still fail to store it: ``put`` tells)."""
+        return self.memory.accepts(size) or (self.shared is not None and self.shared.accepts(size))
 
-    async def put(self, key: str, value: bytes) -> None:
-        await self._put_memory(key, value)
+    async def put(self, key: str, value: bytes) -> bool:
+        """Store in every layer that takes it; whether any did (a later lookup can hit)."""
+        stored = await self._put_memory(key, value)
         if self.shared is not None:
-            await self.shared.put(key, value)
+            stored = await self.shared.put(key, value) or stored
+        return stored
 
-    async def _put_memory(self, key: str, value: bytes) -> None:
-        stored = len(value) <= self.memory.max_bytes
-        await self.memory.put(key, value)
+    async def _put_memory(self, key: str, value: bytes) -> bool:
+        stored = await self.memory.put(key, value)
         CACHE_WRITES.labels("memory", "stored" if stored else "too_large").inc()
         CACHE_MEMORY_BYTES.set(self.memory.size_bytes)
+        return stored
 
     async def close(self) -> None:
         if self.shared is not None:

@@ -26,7 +26,14 @@ from app.workers import WorkPool
 
 __all__ = ["create_app", "app"]
 
-_EXPOSED_HEADERS = ["ETag", "X-Cache", "X-Cache-Layer", "Content-Location", REQUEST_ID_HEADER]
+_EXPOSED_HEADERS = [
+    "ETag",
+    "X-Cache",
+    "X-Cache-Layer",
+    "X-Cache-Stored",
+    "Content-Location",
+    REQUEST_ID_HEADER,
+]
 
 
 def _cache(settings: Settings) -> TieredCache:
@@ -40,7 +47,7 @@ def _cache(settings: Settings) -> TieredCache:
             retry_s=settings.redis_retry_s,
             prefix=settings.redis_key_prefix,
         )
-    return TieredCache(LruByteCache(settings.cache_bytes), shared)
+    return TieredCache(LruByteCache(settings.cache_bytes, settings.cache_max_entry_bytes), shared)
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:

@@ -59,7 +59,8 @@ HTTP_IN_FLIGHT = Gauge(
 )
 CACHE_LOOKUPS = Counter(
     "gyrodrift_cache_lookups",
-    "Result cache lookups by layer (memory, redis) and result (hit, miss, error, skipped).",
+    "Result cache lookups by layer (memory, redis) and result (hit, miss, error, skipped, "
+    "invalid: an entry that is not the document of its key, or a key of another type).",
     ["layer", "result"],
 )
 CACHE_WRITES = Counter(

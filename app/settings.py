@@ -52,6 +52,14 @@ class Settings(BaseSettings):
     )
 
     cache_bytes: int = Field(256 * MiB, ge=0, description="in-process LRU bound, bytes")
+    cache_max_entry_bytes: int | None = Field(
+        None,
+        ge=0,
+        description=(
+            "largest result the in-process LRU keeps, bytes; unset: cache_bytes/8 (larger results "
+            "are served, with X-Cache-Stored: no, but not kept)"
+        ),
+    )
     compute_processes: int = Field(
         2, ge=0, description="worker processes for parsing and numerics; 0: threads of the server"
     )

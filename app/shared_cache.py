@@ -1,9 +1,15 @@
 """The Redis layer of the result cache, shared by every replica, behind a circuit breaker.
 
-Redis is an optimisation, never a dependency: every failure (refused, timed out, out of memory)
-makes a call return "not found" or "not stored", and opens the breaker, so that for a short,
-growing back-off no request waits on a dead Redis; then one call probes it and a success closes
-the breaker again. redis-py reconnects on its own once the server is back.
+Redis is an optimisation, never a dependency: every failure makes a call return "not found" or
+"not stored". A connection fault (refused, reset, timed out) also opens the breaker, so that for
+a short, growing back-off no request waits on a dead Redis; then one call probes it and a success
+closes the breaker again. redis-py reconnects on its own once the server is back. An error that
+Redis itself answers (``WRONGTYPE`` on a key of another type, ``OOM``, a read-only replica) says
+the server is up: that call fails alone and the breaker stays closed.
+
+Nothing read from Redis is trusted: a value that is not the document of its key (see
+``app.cache.is_prediction_document``), or a key of another type, is a miss (metric result
+``invalid``), deleted, and overwritten when the result is computed again.
 """
 
 from __future__ import annotations
@@ -17,14 +23,26 @@ from typing import Literal, TypeVar
 import redis.asyncio as aioredis
 from redis.asyncio.retry import Retry
 from redis.backoff import NoBackoff
-from redis.exceptions import RedisError
+from redis.exceptions import ConnectionError as RedisConnectionError
+from redis.exceptions import RedisError, ResponseError
+from redis.exceptions import TimeoutError as RedisTimeoutError
 
+from app.cache import is_prediction_document
 from app.metrics import CACHE_LOOKUPS, CACHE_WRITES, REDIS_AVAILABLE
 
 __all__ = ["CircuitBreaker", "RedisByteCache"]
 
 T = TypeVar("T")
-Outcome = Literal["ok", "error", "skipped"]
+Outcome = Literal["ok", "error", "skipped", "invalid"]
+Validator = Callable[[str, bytes], bool]
+# Faults of the connection (the server is away or too slow): these, and only these, open the
+# breaker. OSError covers what the socket raises unwrapped; TimeoutError our own deadline.
+CONNECTION_FAULTS: tuple[type[BaseException], ...] = (
+    RedisConnectionError,
+    RedisTimeoutError,
+    OSError,
+    TimeoutError,
+)
 Ticket = Literal["call", "probe"]
 log = logging.getLogger("gyrodrift.app")
 
@@ -80,7 +98,8 @@ class CircuitBreaker:
 
 class RedisByteCache:
     """``ByteCache`` over Redis: values expire after ``ttl_s``; larger than ``max_value_bytes``,
-    they are not stored. Keys are ``{prefix}prediction:{key}``.
+    they are not stored. Keys are ``{prefix}prediction:{key}``. A value read back is answered
+    only if ``validate(key, value)`` holds (by default: it is the prediction document of key).
     """
 
     layer = "redis"
@@ -94,8 +113,10 @@ class RedisByteCache:
         timeout_s: float,
         retry_s: float,
         prefix: str = "gyrodrift:",
+        validate: Validator = is_prediction_document,
     ) -> None:
         self.ttl_s = ttl_s
+        self.validate = validate
         self.max_value_bytes = max_value_bytes
         self.prefix = f"{prefix}prediction:"
         self.breaker = CircuitBreaker(retry_s)
@@ -115,11 +136,15 @@ class RedisByteCache:
     def available(self) -> bool:
         return self.breaker.state == "closed"
 
+    def accepts(self, size: int) -> bool:
+        return size <= self.max_value_bytes
+
     async def _call(
         self, what: str, operation: Callable[[], Awaitable[T]]
     ) -> tuple[Outcome, T | None]:
-        """``("ok", result)``; ``("error", None)`` if it failed; ``("skipped", None)`` if the
-        breaker refused it."""
+        """``("ok", result)``; ``("error", None)`` if it failed; ``("invalid", None)`` if Redis
+        refused it for this key (``WRONGTYPE``); ``("skipped", None)`` if the breaker refused it.
+        """
         ticket = self.breaker.allow()
         if ticket is None:
             return "skipped", None
@@ -129,10 +154,17 @@ class RedisByteCache:
                 result = await operation()
             verdict = True
             return "ok", result
-        except (RedisError, OSError, TimeoutError) as exc:
+        except CONNECTION_FAULTS as exc:
             verdict = False
             if self.breaker.state == "closed":
                 log.warning("redis %s failed (%s); skipping Redis for a while", what, exc)
+            return "error", None
+        except RedisError as exc:
+            # Redis answered, with an error for this call: the server is there.
+            verdict = True
+            if isinstance(exc, ResponseError) and str(exc).startswith("WRONGTYPE"):
+                return "invalid", None
+            log.warning("redis %s refused (%s)", what, exc)
             return "error", None
         finally:
             was_open = self.breaker.state == "open"
@@ -142,21 +174,31 @@ class RedisByteCache:
             REDIS_AVAILABLE.set(1 if self.available else 0)
 
     async def get(self, key: str) -> bytes | None:
+        """The value of ``key`` if it is there and valid; a bad entry is deleted (a miss)."""
         outcome, value = await self._call("get", lambda: self._client.get(self.prefix + key))
-        if outcome == "ok":
-            CACHE_LOOKUPS.labels(self.layer, "miss" if value is None else "hit").inc()
-        else:
-            CACHE_LOOKUPS.labels(self.layer, outcome).inc()
-        return value if isinstance(value, bytes) else None
+        if outcome == "ok" and value is not None:
+            if isinstance(value, bytes) and self.validate(key, value):
+                CACHE_LOOKUPS.labels(self.layer, "hit").inc()
+                return value
+            outcome = "invalid"
+        if outcome == "invalid":
+            log.warning("redis holds an invalid entry for %s; ignored and deleted", key)
+            # Another replica may have just overwritten it with a good one: then that is lost,
+            # which costs a recomputation, not a wrong answer.
+            await self._call("delete", lambda: self._client.delete(self.prefix + key))
+        CACHE_LOOKUPS.labels(self.layer, "miss" if outcome == "ok" else outcome).inc()
+        return None
 
-    async def put(self, key: str, value: bytes) -> None:
-        if len(value) > self.max_value_bytes:
+    async def put(self, key: str, value: bytes) -> bool:
+        """Store ``value`` under ``key`` (replacing whatever is there, of any type)."""
+        if not self.accepts(len(value)):
             CACHE_WRITES.labels(self.layer, "too_large").inc()
-            return
+            return False
         outcome, _ = await self._call(
             "set", lambda: self._client.set(self.prefix + key, value, ex=self.ttl_s)
         )
         CACHE_WRITES.labels(self.layer, "stored" if outcome == "ok" else outcome).inc()
+        return outcome == "ok"
 
     async def ping(self) -> bool:
         """Whether Redis answers now (no call while the breaker is open)."""

@@ -40,6 +40,13 @@ _RESULT_HEADERS = {
         "description": "On a hit, the layer that had it: memory (this replica) or redis (shared).",
         "schema": {"type": "string", "enum": ["memory", "redis"]},
     },
+    "X-Cache-Stored": {
+        "description": (
+            "On a miss, whether the result was kept in a cache layer (yes) or not (no: larger "
+            "than the largest entry a layer keeps, so fetching it by id will 404)."
+        ),
+        "schema": {"type": "string", "enum": ["yes", "no"]},
+    },
 }
 
 _REQUEST_BODY = {
@@ -83,7 +90,9 @@ def _matches(if_none_match: str, key: str) -> bool:
     return False
 
 
-def _prediction_response(key: str, document: bytes, layer: Layer | None) -> Response:
+def _prediction_response(
+    key: str, document: bytes, layer: Layer | None, stored: bool | None = None
+) -> Response:
     headers = {
         "ETag": _etag(key),
         "X-Cache": "miss" if layer is None else "hit",
@@ -91,6 +100,8 @@ def _prediction_response(key: str, document: bytes, layer: Layer | None) -> Resp
     }
     if layer is not None:
         headers["X-Cache-Layer"] = layer
+    elif stored is not None:
+        headers["X-Cache-Stored"] = "yes" if stored else "no"
     return Response(document, media_type="application/json", headers=headers)
 
 
@@ -125,7 +136,16 @@ async def predict_drift(request: Request, service: ServiceDep) -> Response:
         request, service.max_body_bytes, service.spool, service.inline_bytes
     )
     result = await service.predict(body)
-    return _prediction_response(result.key, result.document, result.layer)
+    stored: bool | None = None
+    if result.layer is None:
+        # What TieredCache.put answered, once the service passes it on; until then, the bound.
+        reported = getattr(result, "stored", None)
+        stored = (
+            reported
+            if isinstance(reported, bool)
+            else service.cache.would_store(len(result.document))
+        )
+    return _prediction_response(result.key, result.document, result.layer, stored)
 
 
 @router.get(

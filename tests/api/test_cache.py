@@ -12,6 +12,9 @@ import httpx
 import pytest
 
 from app.cache import LruByteCache, SingleFlight
+from app.main import create_app
+from app.settings import Settings
+from tests.api.conftest import serving
 
 pytestmark = pytest.mark.anyio
 
@@ -167,7 +170,7 @@ async def test_identical_concurrent_requests_compute_once(
 
 
 async def test_lru_is_bounded_in_bytes_and_evicts_least_recent() -> None:
-    cache = LruByteCache(max_bytes=10)
+    cache = LruByteCache(max_bytes=10, max_entry_bytes=10)
     await cache.put("a", b"1234")
     await cache.put("b", b"5678")
     assert await cache.get("a") == b"1234"  # a is now the most recent
@@ -179,6 +182,48 @@ async def test_lru_is_bounded_in_bytes_and_evicts_least_recent() -> None:
     assert await cache.get("huge") is None and len(cache) == 2
     await cache.put("a", b"12")  # replacing a value re-counts its size
     assert cache.size_bytes == 6
+
+
+async def test_no_single_entry_takes_more_than_an_eighth_of_the_lru() -> None:
+    cache = LruByteCache(max_bytes=800)
+    assert cache.max_entry_bytes == 100
+    for k in range(8):
+        assert await cache.put(f"k{k}", bytes(100))
+    assert not await cache.put("big", bytes(101))  # would have evicted one at least: refused
+    assert await cache.get("big") is None
+    assert len(cache) == 8 and cache.size_bytes == 800
+    assert all([await cache.get(f"k{k}") is not None for k in range(8)])
+    assert LruByteCache(800, max_entry_bytes=500).max_entry_bytes == 500
+    assert LruByteCache(800, max_entry_bytes=5000).max_entry_bytes == 800  # never above the bound
+
+
+async def test_a_result_too_large_to_cache_is_served_uncached_and_evicts_nothing(
+    seed_request: dict[str, Any],
+) -> None:
+    small = [_fresh(seed_request, lat) for lat in (31.5, 32.5)]
+    big = _fresh(seed_request, 33.5)
+    big["output"] = {"t_end_s": 1000.0, "step_s": 0.5}
+    async with serving(create_app(Settings(compute_processes=0))) as scratch:
+        sizes = [len((await _post(scratch, r)).content) for r in (*small, big)]
+    assert sizes[2] > 8 * (sizes[0] + sizes[1]), sizes
+    # Room for the big result (so that, unbounded per entry, storing it evicts the small ones),
+    # and an entry bound, 1/8 of that, holding both small ones but not the big one.
+    settings = Settings(compute_processes=0, cache_bytes=sizes[2] + sizes[0] // 2)
+    async with serving(create_app(settings)) as api:
+        for r in small:
+            first = await _post(api, r)
+            assert first.headers["x-cache"] == "miss" and first.headers["x-cache-stored"] == "yes"
+        computed = await _post(api, big)
+        assert computed.headers["x-cache"] == "miss"
+        assert computed.headers["x-cache-stored"] == "no"
+        assert len(computed.content) == sizes[2]
+        for r in small:  # still there
+            again = await _post(api, r)
+            assert again.headers["x-cache-layer"] == "memory"
+            assert "x-cache-stored" not in again.headers
+        assert (await _post(api, big)).headers["x-cache"] == "miss"  # computed again
+        by_id = await api.get(f"/v1/predictions/{computed.json()['id']}")
+        assert by_id.status_code == 404
 
 
 async def test_single_flight_shares_results_and_errors() -> None:

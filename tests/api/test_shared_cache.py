@@ -1,7 +1,8 @@
 """The Redis layer: the circuit breaker, the layer over a real Redis, two apps sharing it.
 
 The Redis tests use the machine's server (``GYRODRIFT_TEST_REDIS_URL``, default database 15 of
-127.0.0.1:6379), each under a key prefix of its own; they skip when it does not answer.
+127.0.0.1:6379), each under a key prefix of its own. They skip when it does not answer, except
+in CI (``CI`` set), where a missing Redis fails them: ``scripts/ensure-redis.sh`` provides one.
 """
 
 from __future__ import annotations
@@ -18,7 +19,9 @@ import pytest
 import redis
 import redis.asyncio as aioredis
 
+from app.cache import is_prediction_document
 from app.main import create_app
+from app.metrics import CACHE_LOOKUPS
 from app.settings import Settings
 from app.shared_cache import CircuitBreaker, RedisByteCache
 from tests.api.conftest import serving
@@ -36,7 +39,22 @@ def _redis_answers() -> bool:
         return False
 
 
-requires_redis = pytest.mark.skipif(not _redis_answers(), reason=f"no Redis answers at {REDIS_URL}")
+_REDIS_UP = _redis_answers()
+if not _REDIS_UP and os.environ.get("CI"):
+    _NO_REDIS = f"no Redis answers at {REDIS_URL} (in CI: run scripts/ensure-redis.sh)"
+
+    def requires_redis(test: Any) -> Any:
+        """In CI a missing Redis is a failure of every Redis test, not a skip."""
+
+        def fail(*args: Any, **kwargs: Any) -> None:
+            pytest.fail(_NO_REDIS)
+
+        fail.__name__ = test.__name__
+        fail.__doc__ = test.__doc__
+        return fail
+
+else:
+    requires_redis = pytest.mark.skipif(not _REDIS_UP, reason=f"no Redis answers at {REDIS_URL}")
 
 
 class FakeClock:
@@ -96,6 +114,10 @@ async def prefix() -> AsyncIterator[str]:
         await client.aclose()
 
 
+def _any_value(key: str, value: bytes) -> bool:
+    return True
+
+
 def _layer(url: str, prefix: str, **overrides: Any) -> RedisByteCache:
     options: dict[str, Any] = {
         "ttl_s": 60,
@@ -103,6 +125,7 @@ def _layer(url: str, prefix: str, **overrides: Any) -> RedisByteCache:
         "timeout_s": 0.25,
         "retry_s": 0.2,
         "prefix": prefix,
+        "validate": _any_value,
     }
     return RedisByteCache(url, **(options | overrides))
 
@@ -113,9 +136,9 @@ async def test_layer_stores_with_ttl_and_bounds_values(prefix: str) -> None:
     layer = _layer(REDIS_URL, prefix)
     try:
         assert await layer.get("k1") is None
-        await layer.put("k1", b"value one")
+        assert await layer.put("k1", b"value one")
         assert await layer.get("k1") == b"value one"
-        await layer.put("big", b"x" * 1001)  # over max_value_bytes: not stored
+        assert not await layer.put("big", b"x" * 1001)  # over max_value_bytes: not stored
         assert await layer.get("big") is None
         raw = aioredis.Redis.from_url(REDIS_URL)
         try:
@@ -206,3 +229,99 @@ async def test_an_id_that_cannot_be_a_key_is_not_looked_up(api: httpx.AsyncClien
     service = api.app.state.service  # type: ignore[attr-defined]
     assert await service.lookup("x" * 64) is None
     assert await service.lookup("A" * 64) is None
+
+
+def _lookups(result: str) -> float:
+    return CACHE_LOOKUPS.labels("redis", result)._value.get()  # type: ignore[attr-defined, no-any-return]
+
+
+KEY = "ab" * 32
+
+
+def test_a_prediction_document_is_recognised_by_its_id_and_framing() -> None:
+    good = b'{"id":"' + KEY.encode() + b'","method":"analytic","t_s":[0.0]}'
+    assert is_prediction_document(KEY, good)
+    for bad in (
+        b"garbage",
+        b"",
+        good[:-1],  # cut short
+        good.replace(KEY.encode(), b"cd" * 32),  # another key's document
+        b'{"id":"' + KEY.encode() + b'"}',  # no members after the id
+        b' {"id":"' + KEY.encode() + b'","m":1}',
+        b'{"id":"' + KEY.encode() + b'x","m":1}',
+    ):
+        assert not is_prediction_document(KEY, bad), bad
+    assert not is_prediction_document("é" * 64, good)
+
+
+@pytest.mark.redis
+@requires_redis
+async def test_garbage_and_wrong_types_in_redis_are_misses_and_leave_the_breaker_closed(
+    prefix: str,
+) -> None:
+    layer = _layer(REDIS_URL, prefix, validate=is_prediction_document)
+    raw = aioredis.Redis.from_url(REDIS_URL)
+    try:
+        good = b'{"id":"' + KEY.encode() + b'","t_s":[0.0]}'
+        assert await layer.put(KEY, good) and await layer.get(KEY) == good
+        invalid_before = _lookups("invalid")
+        await raw.set(f"{prefix}prediction:{KEY}", b"not a document")
+        assert await layer.get(KEY) is None
+        assert await raw.exists(f"{prefix}prediction:{KEY}") == 0  # a bad entry is deleted
+        other = "cd" * 32
+        await raw.set(f"{prefix}prediction:{other}", good)  # KEY's document under another key
+        assert await layer.get(other) is None
+        wrong = "ef" * 32
+        for _ in range(3):
+            await raw.hset(f"{prefix}prediction:{wrong}", "field", "value")  # GET: WRONGTYPE
+            assert await layer.get(wrong) is None
+            assert layer.available  # Redis answered: no reason to skip it for other keys
+        assert _lookups("invalid") - invalid_before == 1 + 1 + 3  # garbage, foreign, wrong types
+        await raw.hset(f"{prefix}prediction:{wrong}", "field", "value")
+        assert await layer.put(wrong, good.replace(KEY.encode(), wrong.encode()))  # overwrites
+        assert await layer.get(wrong) is not None
+        assert await layer.get(KEY) is None and layer.available
+    finally:
+        await raw.aclose()
+        await layer.close()
+
+
+@pytest.mark.redis
+@requires_redis
+async def test_a_bad_redis_entry_is_not_served_and_is_overwritten_by_the_computed_result(
+    prefix: str, seed_request: dict[str, Any]
+) -> None:
+    request = _fresh(seed_request, 23.5)
+    raw = aioredis.Redis.from_url(REDIS_URL)
+    try:
+        async with serving(create_app(_settings(REDIS_URL, prefix))) as a:
+            first = await a.post("/v1/predictions", json=request)
+        assert first.status_code == 200
+        key = first.json()["id"]
+        redis_key = f"{prefix}prediction:{key}"
+        for bad in ("garbage", "hash"):
+            await raw.delete(redis_key)
+            if bad == "garbage":
+                await raw.set(redis_key, b"garbage, not JSON")
+            else:
+                await raw.hset(redis_key, "id", key)
+            async with serving(create_app(_settings(REDIS_URL, prefix))) as b:
+                by_id = await b.get(f"/v1/predictions/{key}")
+                assert by_id.status_code == 404, bad
+                await raw.delete(redis_key)
+                if bad == "garbage":
+                    await raw.set(redis_key, b"garbage, not JSON")
+                else:
+                    await raw.hset(redis_key, "id", key)
+                again = await b.post("/v1/predictions", json=request)
+                assert again.status_code == 200, bad
+                assert again.headers["x-cache"] == "miss"  # computed, not served from Redis
+                assert again.content == first.content
+                assert await raw.get(redis_key) == first.content  # overwritten
+                from_memory = await b.post("/v1/predictions", json=request)
+                assert from_memory.headers["x-cache-layer"] == "memory"
+                assert from_memory.content == first.content
+                ready = await b.get("/readyz")
+                assert ready.json()["checks"]["redis"] == "ok"
+    finally:
+        await raw.aclose()
