@@ -40,6 +40,39 @@ class Settings(BaseSettings):
     graceful_shutdown_s: float = Field(
         30.0, gt=0.0, description="on SIGTERM, how long running requests may take to finish"
     )
+    header_timeout_s: float = Field(
+        10.0,
+        gt=0.0,
+        description=(
+            "a connection must send a request's whole head (line and headers) within this time "
+            "of opening or of its first byte; else 408 (or, if it sent nothing, closed)"
+        ),
+    )
+    body_timeout_s: float = Field(
+        30.0,
+        gt=0.0,
+        description=(
+            "time allowed for a request body on top of body_min_rate_bytes_s: the body must have "
+            "arrived by body_timeout_s + bytes_received / body_min_rate_bytes_s; else 408"
+        ),
+    )
+    body_min_rate_bytes_s: float = Field(
+        16384.0, gt=0.0, description="slowest sustained body upload accepted, bytes/s"
+    )
+    keepalive_timeout_s: float = Field(
+        5.0, gt=0.0, description="an idle keep-alive connection is closed after this time, s"
+    )
+    max_connections: int = Field(
+        256,
+        ge=1,
+        description=(
+            "per server process: with more open connections (or requests in progress), a new "
+            "request gets 503 and its connection is closed"
+        ),
+    )
+    max_header_bytes: int = Field(
+        32 * 1024, ge=1024, description="largest request head (line and headers); larger: 431"
+    )
 
     max_body_bytes: int = Field(128 * MiB, ge=1024)
     max_samples: int = Field(1_000_000, ge=2)
