@@ -107,6 +107,29 @@ class Settings(BaseSettings):
     compute_timeout_s: float = Field(
         120.0, gt=0.0, description="a computation running longer is abandoned (503)"
     )
+    fast_lane_s: float = Field(
+        0.25,
+        ge=0.0,
+        description="computations estimated under this many CPU seconds take the fast lane: "
+        "they never wait behind costlier ones",
+    )
+    fast_lane_workers: int = Field(
+        1, ge=0, description="worker processes that costlier work leaves to the fast lane"
+    )
+    max_queued_jobs: int = Field(
+        64, ge=0, description="computations waiting for a worker, per lane; more: 503 overloaded"
+    )
+    max_queued_work_s: float = Field(
+        120.0,
+        ge=0.0,
+        description="estimated CPU seconds of costlier computations waiting; more: 503 overloaded",
+    )
+    local_compute_s: float = Field(
+        0.02,
+        ge=0.0,
+        description="small requests estimated under this many CPU seconds are computed in a "
+        "thread of the server (no round trip to a worker); 0: never",
+    )
 
     redis_url: str | None = Field(
         None, description="redis://host:port/db of a cache shared by replicas; unset: none"
