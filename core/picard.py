@@ -1,0 +1,555 @@
+"""Modified Chebyshev-Picard iteration of the drift rotation (MODEL.md section 6).
+
+The drift attitude ``E(t)`` obeys ``dE/dt = E [omega x]`` with ``omega = P(E^T b(t))``, where
+``b(t) = C_np0^T C_in(t) A(t)`` does not depend on ``E`` and is evaluated once. Because drift
+angles are small, Picard iteration of this ODE over a whole span (waveform relaxation)
+contracts by about the span's drift turn per sweep (Bai and Junkins, 2011, for orbits).
+
+Scheme
+------
+* **Windows.** ``[0, t_end]`` is cut at the history's jumps and kinks (and at every knot of a
+  cubic spline, whose third derivative jumps there), then further so that each window's Earth
+  turn and drift turn are small: inside a window the integrand is then a low-degree polynomial
+  times a slowly turning rotation, resolved by ``N`` Chebyshev-Lobatto nodes (``N`` = the
+  polynomial degree in ``t`` of the integrand plus a margin from the window's phase). After the
+  first sweep and at convergence, the two highest Chebyshev coefficients of the integrand in each
+  window are checked against :data:`RESOLUTION` (relative to the largest rate) and unresolved
+  windows are halved.
+* **Groups.** Consecutive windows form a group whose estimated contraction exponent
+  ``integral of L dt`` (``L`` = sensitivity of the integrand to the attitude, about ``nu/2``
+  plus the rotational derivative of ``P``) is at most :data:`MAX_GROUP_TURN`, and whose node
+  count is at most :data:`GROUP_NODES` (bounded memory). Inside a group the state is one
+  rotation vector ``phi`` relative to the group's initial attitude ``Q_g`` (Bortz equation);
+  each sweep is one vectorized pass over all the group's nodes: attitude, specific force in
+  platform axes ``f = Rot(phi)^T Q_g^T b``, polynomial, Bortz right-hand side, spectral
+  integration per window, the windows' integrals chained by a cumulative sum. Groups run in
+  order and compose as quaternions, so tiny angles keep full relative precision.
+* **Stopping.** A group stops when the estimated error of its last iterate
+  (``update * rho / (1 - rho)``, ``rho`` the ratio of the last two updates) or the update itself
+  is below ``tol`` relative to the group's largest ``|phi|``.
+* **Restarts.** A group that does not contract (update not shrinking, non-finite values, or
+  ``|phi|`` beyond :data:`MAX_GROUP_ANGLE`) is split in two and redone; a single window is
+  halved. After :data:`MAX_RESTARTS` restarts the whole problem falls back to the DOP853
+  reference (counted in ``stats["fallback"]``), so the result is always the exact model.
+* **Output.** Each window keeps the Chebyshev coefficients of the integral of its converged
+  integrand (``phi`` and the rotation angle); output times are evaluated from them, then ``omega``
+  from the interpolated attitude and the true ``b(t)``. A step history holds, in each window,
+  the value at its start (the left limit at its end); an output at a jump takes the value after
+  it, as in the reference.
+
+Cost is linear in windows (history samples) and output points; memory is bounded by
+:data:`GROUP_NODES` and the output chunks.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from functools import lru_cache
+
+import numpy as np
+from numpy.polynomial import chebyshev as cheb
+from numpy.typing import NDArray
+
+from core.errors import InputError, WorkLimitError
+from core.model import OutputSeries, Problem, chunks
+from core.quaternion import cross, quat_apply, quat_apply_conj, quat_mul, quat_rotvec
+from core.reference import solve_reference
+from core.types import DriftSolution
+
+__all__ = ["solve_picard", "MAX_NODES", "GROUP_NODES"]
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+MAX_NODES = 12_000_000
+"""Budget of nodes over the horizon (windows times nodes per window, restarts included): about
+ten seconds of sweeps here. Beyond it the solver raises :class:`WorkLimitError`."""
+
+GROUP_NODES = 1 << 16
+"""At most this many nodes are iterated together (working memory about 30 MB)."""
+
+MAX_GROUP_TURN = 1.0
+"""Largest estimated contraction exponent ``integral of L dt`` of a group: Picard's error
+after ``k`` sweeps is below ``turn^k / k!`` of the first update (16 sweeps at 1e-13)."""
+
+MAX_GROUP_ANGLE = 3.0
+"""A group whose rotation vector exceeds this (rad) is split (the Bortz equation is singular
+at ``2 pi``)."""
+
+MAX_SWEEPS = 60
+MAX_RESTARTS = 200
+MAX_GROUPS = 20_000
+"""Sequential groups (about ``total turn / MAX_GROUP_TURN``): beyond it :class:`WorkLimitError`."""
+
+RESOLUTION = 1e-13
+"""Largest admitted Chebyshev tail (two highest coefficients) of the integrand in a window,
+relative to the largest drift rate of its group."""
+
+PHASE_PER_WINDOW = 1.0
+"""Largest phase (rad) of the integrand's content across one window (``omega_s h``)."""
+
+MIN_NODES = 4
+MAX_NODES_PER_WINDOW = 32
+
+
+@dataclass(frozen=True)
+class _Basis:
+    """Chebyshev-Lobatto nodes on [-1, 1] (ascending) and the spectral matrices."""
+
+    n: int
+    x: FloatArray
+    integrate: FloatArray  # (n, n): node values of the integral from -1 of the interpolant
+    int_coef: FloatArray  # (n + 1, n): Chebyshev coefficients of that integral
+    tail: FloatArray  # (2, n): the two highest Chebyshev coefficients of the interpolant
+
+
+@lru_cache(maxsize=64)
+def _basis(n: int) -> _Basis:
+    j = np.arange(n)
+    x = -np.cos(np.pi * j / (n - 1))
+    x[0], x[-1] = -1.0, 1.0
+    if n % 2 == 1:
+        x[n // 2] = 0.0
+    v = cheb.chebvander(x, n - 1)  # v[i, k] = T_k(x_i)
+    # Discrete orthogonality on Lobatto points (ends weighted 1/2): c = vinv @ values.
+    w = np.ones(n)
+    w[0] = w[-1] = 0.5
+    gamma = np.full(n, 0.5 * (n - 1))
+    gamma[0] = gamma[-1] = n - 1.0
+    vinv = (v * w[:, None]).T / gamma[:, None]
+    int_c = np.zeros((n + 1, n))
+    eye = np.eye(n)
+    for k in range(n):
+        int_c[:, k] = cheb.chebint(eye[k], lbnd=-1.0)
+    int_coef = int_c @ vinv
+    integrate = cheb.chebvander(x, n) @ int_coef
+    integrate[0] = 0.0
+    return _Basis(n, x, integrate, int_coef, vinv[-2:].copy())
+
+
+def _quat_from_rotvec(phi: FloatArray) -> FloatArray:
+    """Unit quaternions (n, 4) of rotation vectors (n, 3), full relative precision."""
+    th = np.sqrt(np.einsum("ij,ij->i", phi, phi))
+    half = 0.5 * np.sinc(th / (2.0 * np.pi))  # sin(th/2)/th
+    return np.concatenate([np.cos(0.5 * th)[:, None], half[:, None] * phi], axis=1)
+
+
+def _bortz(phi: FloatArray, omega: FloatArray) -> FloatArray:
+    """``phi' = omega + phi x omega / 2 + c(|phi|) phi x (phi x omega)`` (Bortz)."""
+    th2 = np.einsum("ij,ij->i", phi, phi)
+    th = np.sqrt(th2)
+    small = th < 0.1
+    c = np.empty_like(th)
+    x2 = th2[small]
+    c[small] = 1.0 / 12.0 + x2 * (1.0 / 720.0 + x2 * (1.0 / 30240.0 + x2 / 1209600.0))
+    big = th[~small]
+    c[~small] = (1.0 - 0.5 * big / np.tan(0.5 * big)) / big**2
+    pxw = cross(phi, omega)
+    return np.asarray(omega + 0.5 * pxw + c[:, None] * cross(phi, pxw))
+
+
+def _degree(problem: Problem) -> int:
+    poly = problem.polynomial
+    used = np.any(poly.coefficients != 0.0, axis=1)
+    return int(poly.powers[used].sum(axis=1).max()) if np.any(used) else 0
+
+
+def _rot_sensitivity(problem: Problem, b: FloatArray) -> FloatArray:
+    """``max_e |d omega / d(rotation about e)|`` at specific forces ``b`` (finite differences)."""
+    eps = 1e-6
+    base = problem.polynomial(b)
+    out = np.zeros(b.shape[0])
+    for e in np.eye(3):
+        moved = problem.polynomial(b - eps * cross(np.broadcast_to(e, b.shape), b))
+        out = np.maximum(out, np.linalg.norm(moved - base, axis=1) / eps)
+    return out
+
+
+@dataclass
+class _Plan:
+    edges: FloatArray  # window edges over [0, t_end]
+    n: int  # nodes per window
+    rate_l: float  # estimated contraction rate L (1/s), global bound
+    nu_max: float
+
+
+def _plan(problem: Problem, t_end: float) -> _Plan:
+    """Windows (cut at breaks, subdivided by content phase) and nodes per window."""
+    hist = problem.history
+    cuts = [np.array([0.0, t_end])]
+    breaks = hist.breaks_s
+    cuts.append(breaks[(breaks > 0.0) & (breaks < t_end)])
+    if hist.kind == "cubic":
+        cuts.append(hist.t_s[(hist.t_s > 0.0) & (hist.t_s < t_end)])
+    coarse = np.unique(np.concatenate(cuts))
+    # Rough bounds of the drift rate and of its sensitivity to the attitude, on the coarse
+    # edges (a subsample if there are many) and a uniform grid.
+    stride = max(1, coarse.size // 20000)
+    probe = np.union1d(coarse[::stride], np.linspace(0.0, t_end, 257))
+    b = problem.b(probe)
+    nu = np.linalg.norm(problem.polynomial(b), axis=1)
+    sens = _rot_sensitivity(problem, b)
+    nu_max = float(nu.max())
+    rate_l = float(np.max(0.5 * nu + sens))
+    d = max(_degree(problem), 1)
+    omega_s = d * (problem.rate_rad_s + 2.0 * nu_max) + 2.0 * rate_l
+    lengths = np.diff(coarse)
+    if omega_s > 0.0:
+        pieces = np.ceil(lengths * omega_s / PHASE_PER_WINDOW)
+        if float(pieces.sum()) > MAX_NODES:
+            raise WorkLimitError(
+                "t_s",
+                f"the horizon needs more than {MAX_NODES} Picard windows: shorten it or check"
+                " the drift magnitudes",
+            )
+        count = np.maximum(pieces.astype(np.int64), 1)
+    else:
+        count = np.ones(lengths.size, dtype=np.int64)
+    if np.all(count == 1):
+        edges = coarse
+    else:
+        seg = np.repeat(np.arange(lengths.size), count)
+        first = np.cumsum(count) - count
+        k = np.arange(seg.size) - first[seg]
+        edges = np.append(coarse[seg] + lengths[seg] * (k / count[seg]), t_end)
+        edges = np.unique(edges)
+    # Nodes: the integrand is a polynomial of degree p in t (history pieces) times a rotation
+    # turning by at most x = omega_s h / 2 over the half window: Chebyshev tail ~ (x/2)^m / m!.
+    k_hist = {"static": 0, "previous": 0, "linear": 1, "cubic": 3}[hist.kind]
+    p = _degree(problem) * k_hist
+    x = 0.5 * omega_s * float(np.max(np.diff(edges))) if edges.size > 1 else 0.0
+    m = 2
+    while m < MAX_NODES_PER_WINDOW and (0.5 * x) ** m / math.factorial(m) > 1e-16:
+        m += 1
+    n = int(min(max(p + m, MIN_NODES), MAX_NODES_PER_WINDOW))
+    return _Plan(edges, n, rate_l, nu_max)
+
+
+def _force_at_nodes(problem: Problem, a: FloatArray, bnd: FloatArray, t: FloatArray) -> FloatArray:
+    """``b`` at the nodes ``t`` (w, n) of windows ``[a, bnd]``, each window inside one piece
+    of the history (a step history held at its value at the window start). Shape (w, n, 3)."""
+    hist = problem.history
+    parts = problem.n_parts
+    angle = problem.rate_rad_s * t
+    cos, sin = np.cos(angle)[..., None], np.sin(angle)[..., None]
+    if hist.kind == "static":
+        u = parts @ hist.values[0]
+        return np.asarray(u[0] + cos * u[1] + sin * u[2])
+    knots = hist.t_s
+    if hist.kind == "previous":
+        idx = np.clip(np.searchsorted(knots, a, side="right") - 1, 0, knots.size - 1)
+        acc = hist.values[idx]  # (w, 3)
+        return np.asarray(
+            (acc @ parts[0].T)[:, None]
+            + cos * (acc @ parts[1].T)[:, None]
+            + sin * (acc @ parts[2].T)[:, None]
+        )
+    mid = 0.5 * (a + bnd)
+    seg = np.clip(np.searchsorted(knots, mid, side="right") - 1, 0, knots.size - 2)
+    d = t - knots[seg][:, None]
+    if hist.kind == "linear":
+        slope = (hist.values[seg + 1] - hist.values[seg]) / (knots[seg + 1] - knots[seg])[:, None]
+        acc3 = hist.values[seg][:, None, :] + d[..., None] * slope[:, None, :]
+    else:
+        assert hist.spline is not None
+        c = hist.spline.c[:, seg, :]  # (4, w, 3)
+        dd = d[..., None]
+        acc3 = ((c[0][:, None] * dd + c[1][:, None]) * dd + c[2][:, None]) * dd + c[3][:, None]
+    return np.asarray(acc3 @ parts[0].T + cos * (acc3 @ parts[1].T) + sin * (acc3 @ parts[2].T))
+
+
+@dataclass
+class _Group:
+    """A converged group: per-window integral coefficients and its end state."""
+
+    edges: FloatArray
+    phi0: FloatArray  # (w, 3) phi at each window start (relative to the group's Q)
+    ang0: FloatArray  # (w,) rotation angle at each window start (relative to the group)
+    phi_coef: FloatArray  # (w, n + 1, 3) Chebyshev coefficients of the window integral / half
+    ang_coef: FloatArray  # (w, n + 1)
+    phi_end: FloatArray  # (3,)
+    ang_end: float
+    sweeps: int
+    update: float
+
+
+class _NoContraction(Exception):
+    pass
+
+
+class _Unresolved(Exception):
+    def __init__(self, windows: IntArray) -> None:
+        super().__init__("unresolved windows")
+        self.windows = windows
+
+
+def _iterate(
+    problem: Problem, edges: FloatArray, q: FloatArray, basis: _Basis, tol: float
+) -> _Group:
+    """Picard sweeps of one group of windows from attitude ``q`` (quaternion, (1, 4))."""
+    a, bnd = edges[:-1], edges[1:]
+    w, n = a.size, basis.n
+    half = 0.5 * (bnd - a)
+    t = a[:, None] + (basis.x[None, :] + 1.0) * half[:, None]
+    t[:, 0], t[:, -1] = a, bnd
+    b = _force_at_nodes(problem, a, bnd, t).reshape(-1, 3)
+    identity = bool(q[0, 0] == 1.0 and not np.any(q[0, 1:]))
+    bg = b if identity else quat_apply_conj(q, b)
+    phi = np.zeros_like(bg)
+    half3 = half[:, None, None]
+
+    def integrate(rhs: FloatArray) -> tuple[FloatArray, FloatArray]:
+        loc = (basis.integrate @ rhs.reshape(w, n, 3)) * half3
+        ends = loc[:, -1, :]
+        start = np.cumsum(ends, axis=0) - ends
+        return (loc + start[:, None, :]).reshape(-1, 3), start
+
+    def tail_check(rhs: FloatArray, scale: float) -> None:
+        tails = np.abs(basis.tail @ rhs.reshape(w, n, 3)).max(axis=(1, 2))
+        bad = np.flatnonzero(tails > RESOLUTION * scale)
+        if bad.size:
+            raise _Unresolved(bad)
+
+    prev = math.inf
+    update = math.inf
+    omega = problem.polynomial(bg)
+    rhs = omega
+    for sweep in range(1, MAX_SWEEPS + 1):
+        if sweep > 1:
+            omega = problem.polynomial(quat_apply_conj(_quat_from_rotvec(phi), bg))
+            rhs = _bortz(phi, omega)
+        scale_rate = float(np.max(np.abs(omega))) if omega.size else 0.0
+        if sweep == 1:
+            tail_check(rhs, scale_rate)
+        new, start = integrate(rhs)
+        if not np.all(np.isfinite(new)):
+            raise _NoContraction
+        change = float(np.max(np.abs(new - phi)))
+        scale = float(np.max(np.abs(new)))
+        phi = new
+        if scale > MAX_GROUP_ANGLE:
+            raise _NoContraction
+        if scale == 0.0 or change <= tol * scale:
+            update = change / scale if scale > 0.0 else 0.0
+            break
+        rho = change / prev
+        if sweep >= 2 and rho < 0.5 and change * rho / (1.0 - rho) <= tol * scale:
+            update = change * rho / (1.0 - rho) / scale
+            break
+        if sweep >= 3 and rho >= 0.5 and change <= 1e-13 * scale:
+            update = change / scale  # round-off level: nothing more to gain
+            break
+        if sweep >= 4 and rho > 0.7:
+            raise _NoContraction
+        prev = change
+    else:
+        raise _NoContraction
+    tail_check(rhs, scale_rate)
+    r3 = rhs.reshape(w, n, 3)
+    phi_coef = basis.int_coef @ r3  # (w, n + 1, 3)
+    nu = np.sqrt(np.einsum("ij,ij->i", omega, omega)).reshape(w, n)
+    ang_loc = (nu @ basis.integrate.T) * half[:, None]
+    ang_ends = ang_loc[:, -1]
+    ang_start = np.cumsum(ang_ends) - ang_ends
+    return _Group(
+        edges=edges,
+        phi0=start,
+        ang0=ang_start,
+        phi_coef=phi_coef,
+        ang_coef=nu @ basis.int_coef.T,
+        phi_end=phi[-1].copy(),
+        ang_end=float(ang_start[-1] + ang_ends[-1]),
+        sweeps=sweep,
+        update=update,
+    )
+
+
+def _group_breaks(plan: _Plan) -> list[tuple[int, int]]:
+    """Consecutive window ranges with bounded contraction exponent and node count."""
+    h = np.diff(plan.edges)
+    w = h.size
+    turn = plan.rate_l * h
+    cum = np.cumsum(turn) - turn
+    key_turn = np.floor(cum / MAX_GROUP_TURN)
+    key_nodes = np.arange(w) // max(1, GROUP_NODES // plan.n)
+    change = np.flatnonzero((np.diff(key_turn) != 0) | (np.diff(key_nodes) != 0)) + 1
+    bounds = np.concatenate([[0], change, [w]])
+    if bounds.size - 1 > MAX_GROUPS:
+        raise WorkLimitError(
+            "t_s",
+            f"the drift turns the platform by about {float(turn.sum()):.3g} rad over the horizon,"
+            f" which needs more than {MAX_GROUPS} sequential Picard groups: shorten the horizon",
+        )
+    return [(int(i), int(j)) for i, j in zip(bounds[:-1], bounds[1:], strict=True)]
+
+
+def _fill(
+    problem: Problem,
+    t_s: FloatArray,
+    out: OutputSeries,
+    lo: int,
+    hi: int,
+    group: _Group | None,
+    q: FloatArray,
+    ang_base: float,
+    basis: _Basis,
+) -> None:
+    """Sample outputs ``lo:hi`` (all inside ``group``, or at ``t = 0`` if ``None``)."""
+    identity = bool(q[0, 0] == 1.0 and not np.any(q[0, 1:]))
+    for part in chunks(lo, hi):
+        tt = t_s[part]
+        if group is None:
+            phi = np.zeros((tt.size, 3))
+            ang = np.zeros(tt.size)
+        else:
+            edges = group.edges
+            nw = edges.size - 1
+            win = np.clip(np.searchsorted(edges, tt, side="right") - 1, 0, nw - 1)
+            a = edges[win]
+            h = edges[win + 1] - a
+            with np.errstate(divide="ignore", invalid="ignore"):
+                x = np.where(h > 0.0, 2.0 * ((tt - a) / np.where(h > 0.0, h, 1.0)) - 1.0, -1.0)
+            x = np.clip(x, -1.0, 1.0)
+            tk = cheb.chebvander(x, basis.n)  # (m, n + 1)
+            half = 0.5 * h
+            phi = group.phi0[win] + half[:, None] * np.einsum(
+                "mk,mkj->mj", tk, group.phi_coef[win]
+            )
+            ang = ang_base + group.ang0[win] + half * np.einsum("mk,mk->m", tk, group.ang_coef[win])
+        qt = _quat_from_rotvec(phi)
+        if not identity:
+            qt = quat_mul(q, qt)
+        b = problem.b(tt)
+        omega_p = problem.polynomial(quat_apply_conj(qt, b))
+        out.omega_p[part] = omega_p
+        out.nu[part] = np.linalg.norm(omega_p, axis=1)
+        out.omega_i[part] = quat_apply(qt, omega_p) @ problem.c_np0.T
+        out.angle[part] = ang
+        out.phi[part] = phi if identity else quat_rotvec(qt)
+
+
+def solve_picard(problem: Problem, t_s: FloatArray, *, tol: float = 1e-12) -> DriftSolution:
+    """Solve the true model by Chebyshev-Picard iteration and sample it on ``t_s``.
+
+    Parameters
+    ----------
+    problem : Problem
+    t_s : ndarray, shape (n,), s
+        Strictly increasing output times, ``t_s[0] >= 0``; the drift starts at ``t = 0``.
+    tol : float
+        Sweeps stop when the estimated error of the drift rotation vector is below ``tol``
+        relative to its largest value in each group (``1e-15 <= tol < 1``).
+
+    Returns
+    -------
+    DriftSolution
+        ``method = "picard"``; ``stats``: ``sweeps`` (all groups, restarts included),
+        ``max_sweeps`` (of one group), ``windows``, ``nodes_per_window``, ``nodes``, ``groups``,
+        ``restarts``, ``refinements`` (windows halved for resolution), ``max_update``
+        (largest final relative update), ``fallback`` (1 if the reference produced the result).
+
+    Raises
+    ------
+    WorkLimitError
+        The horizon needs more than :data:`MAX_NODES` nodes or :data:`MAX_GROUPS` groups.
+    """
+    if not (math.isfinite(tol) and 1e-15 <= tol < 1.0):
+        raise InputError("tolerance", "must be in [1e-15, 1)")
+    t_end = float(t_s[-1])
+    out = OutputSeries(t_s.size)
+    stats = {
+        "sweeps": 0.0,
+        "max_sweeps": 0.0,
+        "windows": 0.0,
+        "nodes_per_window": 0.0,
+        "nodes": 0.0,
+        "groups": 0.0,
+        "restarts": 0.0,
+        "refinements": 0.0,
+        "max_update": 0.0,
+        "fallback": 0.0,
+    }
+    q = np.array([[1.0, 0.0, 0.0, 0.0]])
+    if t_end == 0.0:
+        _fill(problem, t_s, out, 0, t_s.size, None, q, 0.0, _basis(MIN_NODES))
+        return out.solution("picard", t_s, problem, stats)
+    plan = _plan(problem, t_end)
+    basis = _basis(plan.n)
+    stats["nodes_per_window"] = float(plan.n)
+    if (plan.edges.size - 1) * plan.n > MAX_NODES:
+        raise WorkLimitError(
+            "t_s",
+            f"the horizon needs {(plan.edges.size - 1) * plan.n} Picard nodes, more than"
+            f" {MAX_NODES}: shorten it or use fewer history samples",
+        )
+    pending = [plan.edges[i : j + 1] for i, j in reversed(_group_breaks(plan))]
+    budget = MAX_NODES
+    ang_base = 0.0
+    lo = 0
+    groups = 0
+    while pending:
+        edges = pending.pop()
+        nw = edges.size - 1
+        budget -= nw * plan.n
+        if budget < 0:
+            raise WorkLimitError(
+                "t_s", f"the Picard iteration needs more than {MAX_NODES} nodes with restarts"
+            )
+        try:
+            group = _iterate(problem, edges, q, basis, tol)
+        except (_NoContraction, _Unresolved) as err:
+            if isinstance(err, _Unresolved):
+                stats["refinements"] += float(err.windows.size)
+                mids = 0.5 * (edges[err.windows] + edges[err.windows + 1])
+                split = np.union1d(edges, mids)
+                if split.size == edges.size:  # windows too short to halve
+                    return _fallback(problem, t_s, stats)
+                if split.size - 1 > 2 * max(1, GROUP_NODES // plan.n):
+                    k = (split.size - 1) // 2
+                    pending += [split[k:], split[: k + 1]]
+                else:
+                    pending.append(split)
+                continue
+            stats["restarts"] += 1.0
+            if stats["restarts"] > MAX_RESTARTS:
+                return _fallback(problem, t_s, stats)
+            if nw > 1:
+                k = nw // 2
+                pending += [edges[k:], edges[: k + 1]]
+            else:
+                mid = 0.5 * (edges[0] + edges[1])
+                if not edges[0] < mid < edges[1]:
+                    return _fallback(problem, t_s, stats)
+                pending.append(np.array([edges[0], mid, edges[1]]))
+            continue
+        groups += 1
+        if groups > MAX_GROUPS:
+            raise WorkLimitError(
+                "t_s", f"the drift needs more than {MAX_GROUPS} sequential Picard groups"
+            )
+        stats["sweeps"] += group.sweeps
+        stats["max_sweeps"] = max(stats["max_sweeps"], float(group.sweeps))
+        stats["windows"] += nw
+        stats["max_update"] = max(stats["max_update"], group.update)
+        last = edges[-1] == t_end
+        hi = t_s.size if last else int(np.searchsorted(t_s, edges[-1], side="left"))
+        _fill(problem, t_s, out, lo, hi, group, q, ang_base, basis)
+        lo = hi
+        q_end = _quat_from_rotvec(group.phi_end[None, :])
+        identity = bool(q[0, 0] == 1.0 and not np.any(q[0, 1:]))
+        q = q_end if identity else quat_mul(q, q_end)
+        q /= np.linalg.norm(q)
+        ang_base += group.ang_end
+    stats["groups"] = float(groups)
+    stats["nodes"] = stats["windows"] * plan.n
+    return out.solution("picard", t_s, problem, stats)
+
+
+def _fallback(problem: Problem, t_s: FloatArray, stats: dict[str, float]) -> DriftSolution:
+    """The reference integration, labelled as this method's answer with the fallback counted."""
+    ref = solve_reference(problem, t_s)
+    merged = dict(stats)
+    merged["fallback"] = 1.0
+    merged["nfev"] = ref.stats.get("nfev", 0.0)
+    return replace(ref, method="picard", stats=merged)
