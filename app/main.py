@@ -14,15 +14,14 @@ from app.cache import LruByteCache, TieredCache
 from app.errors import install_error_handlers
 from app.logs import configure_logging
 from app.metrics import mark_process_dead
-from app.middleware import REQUEST_ID_HEADER, RequestObservation
+from app.middleware import REQUEST_ID_HEADER, RequestFraming, RequestObservation
 from app.openapi import API_DESCRIPTION, build_openapi
 from app.routers import health, metrics, predictions
 from app.security import ApiKeys
 from app.service import PredictionService
 from app.settings import Settings
 from app.shared_cache import RedisByteCache
-from app.spool import Spool
-from app.workers import WorkPool
+from app.workers import AdmissionPolicy, WorkPool
 
 __all__ = ["create_app", "app"]
 
@@ -50,6 +49,15 @@ def _cache(settings: Settings) -> TieredCache:
     return TieredCache(LruByteCache(settings.cache_bytes, settings.cache_max_entry_bytes), shared)
 
 
+def _admission_policy(settings: Settings) -> AdmissionPolicy:
+    return AdmissionPolicy(
+        fast_lane_s=settings.fast_lane_s,
+        fast_lane_workers=settings.fast_lane_workers,
+        max_queued_jobs=settings.max_queued_jobs,
+        max_queued_work_s=settings.max_queued_work_s,
+    )
+
+
 def create_app(settings: Settings | None = None) -> FastAPI:
     """A gyrodrift app; its worker pool and cache are built by the lifespan (start-up)."""
     settings = settings if settings is not None else Settings()
@@ -57,18 +65,16 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         configure_logging(settings)
-        pool = WorkPool(settings.compute_processes)
-        spool = Spool()
+        pool = WorkPool(settings.compute_processes, _admission_policy(settings))
         pool.start()
         cache: TieredCache | None = None
         try:
             await pool.warm_up()
             cache = _cache(settings)
-            app.state.service = PredictionService(settings, cache, pool, spool)
+            app.state.service = PredictionService(settings, cache, pool)
             yield
         finally:
             pool.close()
-            spool.close()
             if cache is not None:
                 await cache.close()
             mark_process_dead(os.getpid())
@@ -106,6 +112,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             expose_headers=_EXPOSED_HEADERS,
             max_age=600,
         )
+    app.add_middleware(
+        RequestFraming,
+        body_timeout_s=settings.body_timeout_s,
+        min_rate_bytes_s=settings.body_min_rate_bytes_s,
+    )
     app.add_middleware(RequestObservation)  # outermost: sees every request, preflights too
     app.openapi = lambda: build_openapi(app)  # type: ignore[method-assign]
     return app

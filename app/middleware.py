@@ -1,11 +1,16 @@
-"""Per-request observation: the request id, metrics by route template, one access-log line.
+"""Per-request middleware (pure ASGI, no buffering of bodies).
 
-A pure ASGI middleware (no buffering of bodies): it wraps ``send`` to learn the status and the
-cache layer from the response head, and adds ``X-Request-ID`` to it.
+``RequestObservation``: the request id, metrics by route template, one access-log line; it wraps
+``send`` to learn the status and the cache layer from the response head, and adds
+``X-Request-ID`` to it.
+
+``RequestFraming``: 501 for a transfer coding other than chunked, and a deadline on the request
+body (408). Reading the head in time is the server protocol's part (``app.protocol``).
 """
 
 from __future__ import annotations
 
+import asyncio
 import logging
 import re
 import time
@@ -14,10 +19,11 @@ import uuid
 from starlette.datastructures import Headers, MutableHeaders
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
+from app.errors import ProblemException, problem_response
 from app.logs import REQUEST_ID
 from app.metrics import HTTP_DURATION, HTTP_IN_FLIGHT, HTTP_REQUESTS
 
-__all__ = ["RequestObservation", "request_id_from"]
+__all__ = ["RequestObservation", "RequestFraming", "request_id_from"]
 
 access_log = logging.getLogger("gyrodrift.access")
 
@@ -90,3 +96,78 @@ class RequestObservation:
                 },
             )
             REQUEST_ID.reset(token)
+
+
+def _transfer_codings(scope: Scope) -> list[str]:
+    codings: list[str] = []
+    for name, value in scope["headers"]:
+        if name.lower() == b"transfer-encoding":
+            codings += [c.strip().lower() for c in value.decode("latin-1").split(",") if c.strip()]
+    return codings
+
+
+class RequestFraming:
+    """Refuses what the service cannot frame, and bounds the time a request body may take.
+
+    - ``Transfer-Encoding`` other than ``chunked`` alone (``gzip, chunked``...): 501, connection
+      closed (RFC 9112 section 6.1: a server that does not understand a coding answers 501; the
+      body's end is then unknown, so the connection cannot be reused). The HTTP parser may
+      refuse such a request itself first (uvicorn's protocol, ``app.protocol``, answers that 501
+      too, as problem+json).
+    - The body must have arrived by ``body_timeout_s + received / min_rate_bytes_s`` after the
+      request started: a grace period, then a minimum average rate, so a large upload at any
+      reasonable speed passes while a body trickling at 1 byte per 100 ms is cut at about
+      ``body_timeout_s``. Past it: 408 problem+json, connection closed. uvicorn has no body
+      timeout of its own, nor does Starlette; hence this wrapper of ``receive``.
+    """
+
+    def __init__(self, app: ASGIApp, *, body_timeout_s: float, min_rate_bytes_s: float) -> None:
+        self.app = app
+        self.body_timeout_s = body_timeout_s
+        self.min_rate_bytes_s = min_rate_bytes_s
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+        codings = _transfer_codings(scope)
+        if codings and codings != ["chunked"]:
+            response = problem_response(
+                501,
+                "the only transfer coding supported is chunked (alone); send the body with "
+                "Content-Length or Transfer-Encoding: chunked",
+                title="Not Implemented",
+                headers={"Connection": "close"},
+            )
+            await response(scope, receive, send)
+            return
+        loop = asyncio.get_running_loop()
+        started = loop.time()
+        received = 0
+        complete = False
+
+        async def receive_in_time() -> Message:
+            nonlocal received, complete
+            if complete:  # after the body: disconnect listening, not bounded here
+                return await receive()
+            budget = started + self.body_timeout_s + received / self.min_rate_bytes_s
+            try:
+                async with asyncio.timeout(max(budget - loop.time(), 0.0)):
+                    message = await receive()
+            except TimeoutError:
+                raise ProblemException(
+                    408,
+                    "Request Timeout",
+                    f"the request body did not arrive in time ({received} bytes received; at "
+                    f"least {self.min_rate_bytes_s:g} bytes/s are needed after the first "
+                    f"{self.body_timeout_s:g} s)",
+                    headers={"Connection": "close"},
+                ) from None
+            if message["type"] == "http.request":
+                received += len(message.get("body", b""))
+                complete = not message.get("more_body", False)
+            else:
+                complete = True
+            return message
+
+        await self.app(scope, receive_in_time, send)
