@@ -1,19 +1,14 @@
 """The HTTP contract of gyrodrift (v1): pydantic request/response models, units at the edge.
 
 Data flows one way: request JSON -> :func:`parse_prediction_request` (validated) ->
-:func:`to_core_request` (SI core inputs and the cache key) -> ``core`` -> :func:`encode_prediction`
-(JSON bytes). This package imports ``core``, never ``app``.
+:func:`to_core_request` (SI core inputs, :func:`cache_key`, the work estimate) -> ``core`` ->
+:func:`encode_prediction` (JSON bytes, from the models of ``api_schemas.response``).
+This package imports ``core``, never ``app``.
 """
 
-from api_schemas.to_core import (
-    DOCUMENT_VERSION,
-    CoreRequest,
-    encode_prediction,
-    invalid_request_from_core,
-    output_grid,
-    to_core_request,
-)
-from api_schemas.errors import FieldError, InvalidRequest
+from api_schemas.cache_key import DOCUMENT_VERSION, cache_key
+from api_schemas.encode import encode_prediction
+from api_schemas.errors import FieldError, InvalidRequest, invalid_request_from_core
 from api_schemas.examples import SEED_SCENARIO_REQUEST
 from api_schemas.limits import Limits
 from api_schemas.problem import PROBLEM_MEDIA_TYPE, PROBLEM_TYPES, Problem, ProblemFieldError
@@ -28,9 +23,11 @@ from api_schemas.request import (
     parse_prediction_request,
 )
 from api_schemas.response import AxisSeries, Comparison, Health, Interval, Prediction
+from api_schemas.to_core import CoreRequest, output_grid, to_core_request
 
 __all__ = [
     "DOCUMENT_VERSION",
+    "cache_key",
     "CoreRequest",
     "encode_prediction",
     "invalid_request_from_core",

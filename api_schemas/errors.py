@@ -1,4 +1,5 @@
-"""The one error the HTTP contract layer raises: a request that cannot be served as written.
+"""The one error the HTTP contract layer raises: a request that cannot be served as written;
+and the table that reports the core's own rejections at the request field they come from.
 
 It carries field errors in the shape of the Problem document's ``errors`` list, and pickles, so a
 worker process can raise it and the server can still report the field path.
@@ -12,7 +13,9 @@ from typing import Any
 
 from pydantic import ValidationError
 
-__all__ = ["FieldError", "InvalidRequest", "MAX_REPORTED_ERRORS"]
+import core
+
+__all__ = ["FieldError", "InvalidRequest", "MAX_REPORTED_ERRORS", "invalid_request_from_core"]
 
 MAX_REPORTED_ERRORS = 20
 _MAX_LOC_PART_CHARS = 64
@@ -83,3 +86,35 @@ class InvalidRequest(ValueError):
 def _dotted(loc: Loc) -> str:
     parts = [str(p) for p in loc]
     return ".".join(parts) if parts else "body"
+
+
+_CORE_PARAMETER_LOCS: dict[str, tuple[str | int, ...]] = {
+    "t_s": ("body", "output"),
+    "history": ("body", "acceleration"),
+    "history.t_s": ("body", "acceleration", "t_s"),
+    "history.specific_force_ned_m_s2": ("body", "acceleration"),
+    "history.interpolation": ("body", "acceleration", "interpolation"),
+    "site": ("body", "site"),
+    "site.latitude_rad": ("body", "site", "latitude_deg"),
+    "site.height_m": ("body", "site", "height_m"),
+    "attitude_np": ("body", "attitude"),
+    "quaternion": ("body", "attitude", "quaternion"),
+    "drift": ("body", "drift"),
+    "drift.powers": ("body", "drift", "terms"),
+    "drift.coefficients": ("body", "drift", "terms"),
+    "gravity_m_s2": ("body", "gravity_m_s2"),
+    "earth_rate_rad_s": ("body", "earth_rate_rad_s"),
+    "method": ("body", "method"),
+    "tolerance": ("body", "tolerance"),
+    "representation": ("body", "representation"),
+}
+
+
+def invalid_request_from_core(exc: core.InputError) -> InvalidRequest:
+    """The core's rejection of an input, reported at the request field it comes from."""
+    name = exc.parameter
+    loc = _CORE_PARAMETER_LOCS.get(name)
+    if loc is None:
+        head = name.split(".", 1)[0]
+        loc = _CORE_PARAMETER_LOCS.get(head, ("body",))
+    return InvalidRequest([FieldError(loc, f"{name}: {exc.message}", "model_precondition")])

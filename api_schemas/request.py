@@ -8,6 +8,8 @@ checks across fields (lengths that must match, a history that must cover the out
 
 from __future__ import annotations
 
+import json
+import re
 from typing import Annotated, Any, Literal
 
 import orjson
@@ -31,7 +33,9 @@ __all__ = [
     "QUATERNION_NORM_TOLERANCE",
 ]
 
-QUATERNION_NORM_TOLERANCE = 1e-6
+QUATERNION_NORM_TOLERANCE = 1e-3
+"""A hand-typed 4-digit unit quaternion has a norm within about 1e-4 of 1: accepted, normalized,
+and said so in the response's ``notes``. Farther from 1 it is more likely a wrong quaternion."""
 LIMITS_CONTEXT_KEY = "limits"
 
 
@@ -90,7 +94,8 @@ class Attitude(_Strict):
         None,
         description=(
             "Hamilton unit quaternion [w, x, y, z] (scalar first) rotating platform coordinates to "
-            f"NED. Its norm must be 1 within {QUATERNION_NORM_TOLERANCE:g}; it is then normalized."
+            f"NED. Its norm must be 1 within {QUATERNION_NORM_TOLERANCE:g}; it is then normalized "
+            "(the response's notes say so)."
         ),
     )
 
@@ -101,12 +106,12 @@ class Attitude(_Strict):
             return None
         norm = sum(c * c for c in q) ** 0.5
         if abs(norm - 1.0) > QUATERNION_NORM_TOLERANCE:
+            # pydantic's templates take no format specs: the numbers are formatted here.
             raise PydanticCustomError(
                 "quaternion_norm",
-                "quaternion norm is {norm:.9g}; it must be 1 within {tol:g}",
-                {"norm": norm, "tol": QUATERNION_NORM_TOLERANCE},
+                f"quaternion norm is {norm:.9g}; it must be 1 within {QUATERNION_NORM_TOLERANCE:g}",
             )
-        return [c / norm for c in q]
+        return q
 
 
 class DriftTerm(_Strict):
@@ -233,18 +238,25 @@ class PredictionRequest(_Strict):
         description="Earth rotation rate, rad/s (WGS-84). W = rate (cos lat, 0, -sin lat) in NED.",
     )
     output: OutputGrid
-    method: Literal["analytic", "numerical"] = Field(
-        "analytic",
+    method: Literal["auto", "analytic", "numerical", "picard"] = Field(
+        "auto",
         description=(
-            "analytic: the paper's interval propagation (closed form per interval); "
-            "numerical: high-order adaptive integration of the full model (reference)."
+            "auto (default): the cheapest method that meets the tolerance, analytic where it "
+            "needs few intervals, else picard; the response's method says which ran. "
+            "analytic: the paper's interval propagation (closed form per interval, within "
+            "tolerance); picard: Chebyshev-Picard iteration of the full model over the whole "
+            "horizon (exact to about 1e-12, fast); numerical: adaptive DOP853 integration of the "
+            "full model (the reference, slowest)."
         ),
     )
     tolerance: float = Field(
         1e-2,
         ge=1e-6,
         le=0.5,
-        description="Analytic method: relative rate error that ends an interval (|dw| / |w|).",
+        description=(
+            "Analytic method (and auto's choice): relative rate error |dw| / |w| that ends an "
+            "interval. picard and numerical are exact whatever it is."
+        ),
     )
     representation: Literal["liouville", "elliptic", "auto"] = Field(
         "liouville",
@@ -256,19 +268,71 @@ class PredictionRequest(_Strict):
     compare: bool = Field(False, description="Also run the other method and report the comparison.")
 
 
+# Arrays of plain numbers (no strings, objects or nested arrays inside): what a large body is
+# made of, and where no object key can hide.
+_NUMBER_ARRAY = re.compile(rb"\[[-+0-9.eE,\s]*\]")
+
+
+def _duplicate_key(body: bytes) -> tuple[tuple[str | int, ...], str] | None:
+    """The path and name of the first key given twice in one JSON object, or ``None``.
+
+    orjson (like most parsers) keeps the last of duplicate keys silently, and no fast parser
+    reports them; so the structure is parsed a second time by the standard library with a
+    hook on every object, after the arrays of numbers (all the bulk of a large body) are
+    collapsed to ``[]``: a few milliseconds even for 1e6 samples. The body is already known
+    to be valid JSON, and collapsing whole arrays keeps it valid.
+    """
+    found: list[str] = []
+
+    def pairs(items: list[tuple[str, Any]]) -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        for key, value in items:
+            if key in out and not found:
+                found.append(key)
+            out[key] = value
+        return out
+
+    skeleton = _NUMBER_ARRAY.sub(b"[]", body)
+    tree = json.loads(skeleton, object_pairs_hook=pairs)
+    if not found:
+        return None
+    return _path_to_duplicate(tree, found[0]), found[0]
+
+
+def _path_to_duplicate(tree: Any, key: str) -> tuple[str | int, ...]:
+    """A path to an object holding ``key`` (the first such object, depth first)."""
+    stack: list[tuple[tuple[str | int, ...], Any]] = [((), tree)]
+    while stack:
+        path, node = stack.pop(0)
+        if isinstance(node, dict):
+            if key in node:
+                return path
+            stack.extend(((*path, k), v) for k, v in node.items())
+        elif isinstance(node, list):
+            stack.extend(((*path, i), v) for i, v in enumerate(node))
+    return ()
+
+
 def parse_prediction_request(body: bytes, limits: Limits) -> PredictionRequest:
     """Decode and validate a request body.
 
     Raises
     ------
     InvalidRequest
-        The body is not JSON, not an object, or fails validation.
+        The body is not JSON, gives a key twice in one object, is not an object, or fails
+        validation.
     """
     try:
         data = orjson.loads(body)
     except orjson.JSONDecodeError as exc:
         # orjson's message names the position and reason, never the input: safe to return.
         raise InvalidRequest.at(("body",), f"invalid JSON: {exc}", "json_invalid") from None
+    duplicate = _duplicate_key(body)
+    if duplicate is not None:
+        path, key = duplicate
+        raise InvalidRequest.at(
+            ("body", *path, key[:64]), "this key is given more than once", "duplicate_key"
+        )
     if not isinstance(data, dict):
         raise InvalidRequest.at(("body",), "the body must be a JSON object", "model_type")
     try:

@@ -1,7 +1,8 @@
 """The v1 response documents: a ``Prediction`` and its parts.
 
-The server builds the JSON straight from result arrays (``api_schemas.convert``) for speed; these
-models are its schema in the OpenAPI document and what tests validate responses against.
+These models are the one definition of the document: the OpenAPI schema comes from them, and
+``api_schemas.encode`` builds the JSON from them (constructed without validation around the result
+arrays, then serialized by orjson, so a 1e6-point answer costs no per-float validation).
 """
 
 from __future__ import annotations
@@ -10,7 +11,17 @@ from typing import Literal
 
 from pydantic import BaseModel, Field
 
-__all__ = ["AxisSeries", "Interval", "Comparison", "Prediction", "Health"]
+__all__ = [
+    "AxisSeries",
+    "EllipticCoefficients",
+    "Interval",
+    "Comparison",
+    "Prediction",
+    "Health",
+    "Branch",
+    "EndReason",
+    "Solver",
+]
 
 
 class AxisSeries(BaseModel):
@@ -19,6 +30,21 @@ class AxisSeries(BaseModel):
     x: list[float]
     y: list[float]
     z: list[float]
+
+
+Branch = Literal["ch", "sh", "sin", "rational", "exponential", "zero", "elliptic"]
+EndReason = Literal["tolerance", "max_length", "discontinuity", "singularity", "end", "min_length"]
+Solver = Literal["analytic", "numerical", "picard"]
+
+
+class EllipticCoefficients(BaseModel):
+    """Eq. (7), ``y'' + p e^-y - r e^y = 0`` (``y = ln nu``), i.e.
+    ``nu'^2 = 2 r nu^3 + 2 h nu^2 + 2 p nu``, identified from ``nu`` and its first three
+    derivatives at the interval start."""
+
+    r: float = Field(description="Coefficient of e^y, 1/(rad s) (c0 of eq. 8 when p = 0).")
+    h: float = Field(description="Energy constant, 1/s^2.")
+    p: float = Field(description="Coefficient of e^-y, rad/s^3.")
 
 
 class Interval(BaseModel):
@@ -32,24 +58,30 @@ class Interval(BaseModel):
 
     t_start_s: float = Field(description="Start of the interval, s.")
     t_end_s: float = Field(description="End of the interval, s.")
-    branch: str = Field(description="Closed-form law used on the interval (see the schema text).")
+    branch: Branch = Field(
+        description="Closed-form law used on the interval (see the schema text)."
+    )
     c0: float = Field(description="c0 of y'' = c0 e^y, y = ln nu; 1/(rad s).")
     c1: float | None = Field(description="c1 of eq. (8), rad/s; null where the branch has none.")
     c2: float | None = Field(description="c2 of eq. (8), s; null where the branch has none.")
     axis: list[float] = Field(description="Unit rotation axis [x, y, z] in platform axes.")
     rotation_angle_rad: float = Field(description="Finite rotation angle over the interval, rad.")
     nu0_rad_s: float = Field(description="Drift-rate magnitude at the interval start, rad/s.")
-    end_reason: str = Field(
+    end_reason: EndReason = Field(
         description=(
             "Why it ended: tolerance, max_length, discontinuity, singularity, end, or min_length"
             " (a short step taken where the miss exceeded the tolerance at once, e.g. nu0 = 0)."
         )
     )
+    elliptic: EllipticCoefficients | None = Field(
+        None, description="Coefficients of eq. (7) where branch is elliptic; null otherwise."
+    )
 
 
 class Comparison(BaseModel):
-    """Analytic method against the numerical reference on the same grid."""
+    """The method that produced the prediction against the numerical reference, same grid."""
 
+    method: Solver = Field(description="The method compared with the reference (the one used).")
     max_projection_deviation: float = Field(
         description="max_t max_j |w_j - w_j_ref| / max_t nu_ref, platform axes (dimensionless)."
     )
@@ -60,15 +92,18 @@ class Comparison(BaseModel):
         description="max_t |nu - nu_ref| / max_t nu_ref (dimensionless)."
     )
     max_drift_angle_deviation_rad: float = Field(
-        description="max_t |phi - phi_ref| (Euclidean norm of the drift-angle vectors), rad."
+        description=(
+            "max_t of the angle of the rotation between the two drift attitudes, "
+            "angle(E^T E_ref), rad."
+        )
     )
-    analytic_wall_time_s: float = Field(description="Wall time of the analytic method, s.")
+    method_wall_time_s: float = Field(description="Wall time of the method, s.")
     reference_wall_time_s: float = Field(description="Wall time of the numerical reference, s.")
-    analytic_peak_memory_bytes: int = Field(description="Peak traced memory, analytic, bytes.")
+    method_peak_memory_bytes: int = Field(description="Peak traced memory, the method, bytes.")
     reference_peak_memory_bytes: int = Field(description="Peak traced memory, reference, bytes.")
-    time_ratio: float = Field(description="reference_wall_time_s / analytic_wall_time_s.")
+    time_ratio: float = Field(description="reference_wall_time_s / method_wall_time_s.")
     memory_ratio: float = Field(
-        description="reference_peak_memory_bytes / analytic_peak_memory_bytes."
+        description="reference_peak_memory_bytes / method_peak_memory_bytes."
     )
 
 
@@ -82,10 +117,15 @@ class Prediction(BaseModel):
     id: str = Field(
         description="SHA-256 (hex) of the canonical request: the cache key and the ETag."
     )
-    method: Literal["analytic", "numerical"]
+    method: Solver = Field(
+        description="The method that produced the numbers (auto resolved: never auto)."
+    )
     model_version: str = Field(description="Version of the numeric model that computed it.")
     gravity_m_s2: float | None = Field(
-        description="Gravity magnitude for the at-rest history, m/s^2 (unused with a history)."
+        description=(
+            "Gravity magnitude of the at-rest history, m/s^2; null with an acceleration history "
+            "(which gives the whole specific force)."
+        )
     )
     t_s: list[float] = Field(description="Output times, s.")
     nu_rad_s: list[float] = Field(description="Drift-rate magnitude |omega|, rad/s.")
@@ -105,11 +145,16 @@ class Prediction(BaseModel):
         )
     )
     intervals: list[Interval] = Field(
-        description="Interval table of the analytic method; empty for numerical."
+        description="Interval table of the analytic method; empty for numerical and picard."
+    )
+    notes: list[str] = Field(
+        default_factory=list,
+        description="What was done to the request as written (e.g. a quaternion normalized).",
     )
     units: dict[str, str] = Field(description="Unit of each numeric field.")
     comparison: Comparison | None = Field(
-        None, description="Present when the request set compare: analytic against reference."
+        None,
+        description="Present when the request set compare: the method used against numerical.",
     )
 
 

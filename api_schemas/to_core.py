@@ -1,45 +1,36 @@
-"""From a validated request to SI core inputs and a cache key; from core results to JSON bytes.
+"""From a validated request to SI core inputs: the output grid, units, attitude, the drift and the
+history, and the work the request will take.
 
 This is the one place where units are converted (``api_schemas.units``) and where the cross-field
-rules of the contract are checked.
+rules of the contract are checked; the core checks its own preconditions again.
 """
 
 from __future__ import annotations
 
-import hashlib
 import math
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
-import orjson
 from numpy.typing import NDArray
 
 import core
-from api_schemas.errors import FieldError, InvalidRequest
+from api_schemas.cache_key import DOCUMENT_VERSION, cache_key
+from api_schemas.errors import InvalidRequest
 from api_schemas.limits import Limits
 from api_schemas.request import PredictionRequest
-from api_schemas.units import (
-    M_S2_PER_ACCELERATION_UNIT,
-    RAD_S_PER_RATE_UNIT,
-    RESPONSE_UNITS,
-)
+from api_schemas.units import M_S2_PER_ACCELERATION_UNIT, RAD_S_PER_RATE_UNIT
 from core.types import Method, Representation
 
 __all__ = [
     "CoreRequest",
     "to_core_request",
     "output_grid",
-    "encode_prediction",
-    "invalid_request_from_core",
-    "DOCUMENT_VERSION",
     "MAX_SPECIFIC_FORCE_M_S2",
     "GRID_END_RTOL",
 ]
 
-# Bump when the layout of the response document changes: cached documents are keyed on it.
-DOCUMENT_VERSION = "v1.0"
 MAX_SPECIFIC_FORCE_M_S2 = 1.0e4
+"""Largest specific-force component of a history, m/s^2 (1000 g: beyond any bench)."""
 MAX_HISTORY_TIME_S = 1.0e9
 GRID_END_RTOL = 1e-9
 
@@ -48,7 +39,13 @@ FloatArray = NDArray[np.float64]
 
 @dataclass(frozen=True)
 class CoreRequest:
-    """A validated request in core terms, with its cache key."""
+    """A validated request in core terms, with its cache key and its up-front work estimate.
+
+    ``method`` is as requested (``auto`` is resolved by the core when it runs, from the same
+    estimate: ``estimated_method`` says which solver that will be). ``estimated_cost_s`` is
+    the estimated CPU time of the solve (``compare`` included), what admission control sorts
+    and bounds requests by. ``notes`` are what was done to the request as written.
+    """
 
     key: str
     model: core.PlatformModel
@@ -57,10 +54,16 @@ class CoreRequest:
     tolerance: float
     representation: Representation
     compare: bool
+    estimated_method: str = ""
+    estimated_cost_s: float = 0.0
+    notes: tuple[str, ...] = ()
 
 
 def output_grid(t_end_s: float, step_s: float, max_points: int) -> FloatArray:
-    """The grid 0, step, 2 step, ... <= t_end_s, with t_end_s itself when it is a multiple.
+    """The grid 0, step, 2 step, ... < t_end_s, then t_end_s itself, always.
+
+    When ``t_end_s`` is a multiple of the step within ``GRID_END_RTOL`` it replaces the last
+    multiple; otherwise it is added after it (the last step is then shorter).
 
     Raises
     ------
@@ -80,11 +83,11 @@ def output_grid(t_end_s: float, step_s: float, max_points: int) -> FloatArray:
     ends_on_grid = abs(ratio - steps) <= GRID_END_RTOL * max(1.0, ratio)
     if not ends_on_grid:
         steps = math.floor(ratio)
-    if steps + 1 > max_points:
+    points = steps + 1 if ends_on_grid else steps + 2
+    if points > max_points:
         raise too_many
-    t = np.arange(steps + 1, dtype=np.float64) * step_s
-    if ends_on_grid:
-        t[-1] = t_end_s
+    t = np.arange(points, dtype=np.float64) * step_s
+    t[-1] = t_end_s
     return t
 
 
@@ -133,7 +136,7 @@ def _output_times(req: PredictionRequest, limits: Limits) -> FloatArray:
     return t
 
 
-def _attitude_np(req: PredictionRequest) -> FloatArray:
+def _attitude_np(req: PredictionRequest, notes: list[str]) -> FloatArray:
     att = req.attitude
     if att.quaternion is not None:
         angles_given = {"yaw_deg", "pitch_deg", "roll_deg"} & att.model_fields_set
@@ -144,7 +147,11 @@ def _attitude_np(req: PredictionRequest) -> FloatArray:
                 f"({', '.join(sorted(angles_given))} given with quaternion)",
                 "attitude_form",
             )
-        return np.asarray(core.dcm_from_quaternion(np.asarray(att.quaternion)), dtype=np.float64)
+        q = np.asarray(att.quaternion, dtype=np.float64)
+        norm = float(np.linalg.norm(q))
+        if abs(norm - 1.0) > 1e-12:
+            notes.append(f"attitude.quaternion had norm {norm:.9g}; it was normalized")
+        return np.asarray(core.dcm_from_quaternion(q / norm), dtype=np.float64)
     yaw, pitch, roll = np.radians([att.yaw_deg, att.pitch_deg, att.roll_deg])
     return np.asarray(core.dcm_from_ypr(float(yaw), float(pitch), float(roll)), dtype=np.float64)
 
@@ -246,13 +253,6 @@ def _check_rotation(
         )
 
 
-def _cache_key(canonical: dict[str, Any]) -> str:
-    # orjson writes every float as its shortest round-trip repr (numpy arrays included), with
-    # sorted keys: equal SI inputs give equal bytes, and no digit is lost.
-    blob = orjson.dumps(canonical, option=orjson.OPT_SORT_KEYS | orjson.OPT_SERIALIZE_NUMPY)
-    return hashlib.sha256(blob).hexdigest()
-
-
 def to_core_request(req: PredictionRequest, limits: Limits) -> CoreRequest:
     """Convert a validated request to SI core inputs, checking the cross-field rules.
 
@@ -261,8 +261,9 @@ def to_core_request(req: PredictionRequest, limits: Limits) -> CoreRequest:
     InvalidRequest
         A rule across fields is broken (output form, lengths, coverage, duplicate powers...).
     """
+    notes: list[str] = []
     t_out = _output_times(req, limits)
-    attitude_np = _attitude_np(req)
+    attitude_np = _attitude_np(req, notes)
     drift = _drift(req)
     history = _history(req, t_out)
     site = core.Site(latitude_rad=math.radians(req.site.latitude_deg), height_m=req.site.height_m)
@@ -282,7 +283,9 @@ def to_core_request(req: PredictionRequest, limits: Limits) -> CoreRequest:
         gravity_m_s2=gravity,
         earth_rate_rad_s=req.earth_rate_rad_s,
     )
-    analytic_used = req.method == "analytic" or req.compare
+    estimate = core.estimate_work(model, t_out, req.method, req.tolerance, req.compare)
+    # Tolerance and representation change the answer only where the analytic method may run.
+    analytic_used = req.method in ("analytic", "auto") or req.compare
     canonical = {
         "document": DOCUMENT_VERSION,
         "model_version": core.MODEL_VERSION,
@@ -306,131 +309,14 @@ def to_core_request(req: PredictionRequest, limits: Limits) -> CoreRequest:
         "representation": req.representation if analytic_used else None,
     }
     return CoreRequest(
-        key=_cache_key(canonical),
+        key=cache_key(canonical),
         model=model,
         t_s=t_out,
         method=req.method,
         tolerance=req.tolerance,
         representation=req.representation,
         compare=req.compare,
+        estimated_method=estimate.method,
+        estimated_cost_s=estimate.seconds,
+        notes=tuple(notes),
     )
-
-
-_CORE_PARAMETER_LOCS: dict[str, tuple[str | int, ...]] = {
-    "t_s": ("body", "output"),
-    "history": ("body", "acceleration"),
-    "history.t_s": ("body", "acceleration", "t_s"),
-    "history.specific_force_ned_m_s2": ("body", "acceleration"),
-    "history.interpolation": ("body", "acceleration", "interpolation"),
-    "site": ("body", "site"),
-    "site.latitude_rad": ("body", "site", "latitude_deg"),
-    "site.height_m": ("body", "site", "height_m"),
-    "attitude_np": ("body", "attitude"),
-    "quaternion": ("body", "attitude", "quaternion"),
-    "drift": ("body", "drift"),
-    "drift.powers": ("body", "drift", "terms"),
-    "drift.coefficients": ("body", "drift", "terms"),
-    "gravity_m_s2": ("body", "gravity_m_s2"),
-    "earth_rate_rad_s": ("body", "earth_rate_rad_s"),
-    "method": ("body", "method"),
-    "tolerance": ("body", "tolerance"),
-    "representation": ("body", "representation"),
-}
-
-
-def invalid_request_from_core(exc: core.InputError) -> InvalidRequest:
-    """The core's rejection of an input, reported at the request field it comes from."""
-    name = exc.parameter
-    loc = _CORE_PARAMETER_LOCS.get(name)
-    if loc is None:
-        head = name.split(".", 1)[0]
-        loc = _CORE_PARAMETER_LOCS.get(head, ("body",))
-    return InvalidRequest([FieldError(loc, f"{name}: {exc.message}", "model_precondition")])
-
-
-def _series(v: FloatArray) -> dict[str, FloatArray]:
-    return {axis: np.ascontiguousarray(v[:, j]) for j, axis in enumerate("xyz")}
-
-
-def _finite_or_none(x: float | None) -> float | None:
-    return None if x is None else float(x)
-
-
-def _interval(iv: core.Interval) -> dict[str, Any]:
-    return {
-        "t_start_s": float(iv.t_start_s),
-        "t_end_s": float(iv.t_end_s),
-        "branch": iv.branch,
-        "c0": float(iv.c0),
-        "c1": _finite_or_none(iv.c1),
-        "c2": _finite_or_none(iv.c2),
-        "axis": [float(c) for c in iv.axis],
-        "rotation_angle_rad": float(iv.rotation_angle_rad),
-        "nu0_rad_s": float(iv.nu0_rad_s),
-        "end_reason": iv.end_reason,
-    }
-
-
-def _comparison(cmp: core.Comparison) -> dict[str, Any]:
-    return {
-        "max_projection_deviation": float(cmp.max_projection_deviation),
-        "max_inertial_projection_deviation": float(cmp.max_inertial_projection_deviation),
-        "max_nu_deviation": float(cmp.max_nu_deviation),
-        "max_drift_angle_deviation_rad": float(cmp.max_drift_angle_deviation_rad),
-        "analytic_wall_time_s": float(cmp.analytic_time_s),
-        "reference_wall_time_s": float(cmp.reference_time_s),
-        "analytic_peak_memory_bytes": int(cmp.analytic_peak_memory_bytes),
-        "reference_peak_memory_bytes": int(cmp.reference_peak_memory_bytes),
-        "time_ratio": float(cmp.time_ratio),
-        "memory_ratio": float(cmp.memory_ratio),
-    }
-
-
-def _all_finite(doc: Any) -> bool:
-    if isinstance(doc, dict):
-        return all(_all_finite(v) for v in doc.values())
-    if isinstance(doc, list):
-        return all(_all_finite(v) for v in doc)
-    if isinstance(doc, np.ndarray):
-        return bool(np.isfinite(doc).all())
-    if isinstance(doc, float):
-        return math.isfinite(doc)
-    return True
-
-
-def encode_prediction(
-    key: str, solution: core.DriftSolution, comparison: core.Comparison | None = None
-) -> bytes:
-    """The ``Prediction`` document as JSON bytes, straight from the result arrays.
-
-    Raises
-    ------
-    InvalidRequest
-        The model gave non-finite numbers (JSON cannot carry them): inputs beyond its range.
-    """
-    doc: dict[str, Any] = {
-        "id": key,
-        "method": solution.method,
-        "model_version": core.MODEL_VERSION,
-        # Only the at-rest history uses gravity; with a measured history the core reports NaN.
-        "gravity_m_s2": float(solution.gravity_m_s2)
-        if math.isfinite(solution.gravity_m_s2)
-        else None,
-        "t_s": np.ascontiguousarray(solution.t_s, dtype=np.float64),
-        "nu_rad_s": np.ascontiguousarray(solution.nu_rad_s, dtype=np.float64),
-        "omega_platform_rad_s": _series(solution.omega_platform_rad_s),
-        "omega_inertial_rad_s": _series(solution.omega_inertial_rad_s),
-        "rotation_angle_rad": np.ascontiguousarray(solution.rotation_angle_rad, dtype=np.float64),
-        "drift_angle_rad": _series(solution.drift_angle_rad),
-        "intervals": [_interval(iv) for iv in solution.intervals],
-        "units": RESPONSE_UNITS,
-    }
-    if comparison is not None:
-        doc["comparison"] = _comparison(comparison)
-    if not _all_finite(doc):
-        raise InvalidRequest.at(
-            ("body",),
-            "the model produced non-finite values for these inputs (drift or horizon too large?)",
-            "non_finite_result",
-        )
-    return orjson.dumps(doc, option=orjson.OPT_SERIALIZE_NUMPY)

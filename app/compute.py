@@ -98,27 +98,28 @@ def prepare_spooled(body_path: str, core_path: str, limits: Limits) -> SpooledRe
     return SpooledRequest(request.key, core_path)
 
 
-def _solve(request: CoreRequest) -> tuple[bytes, int | None]:
+def _solve(request: CoreRequest) -> tuple[bytes, str, int | None]:
+    """The document, the solver that ran, and the interval count when it was the analytic one."""
+    comparison = None
     if request.compare:
         comparison = core.compare(
             request.model,
             request.t_s,
+            request.method,
             tolerance=request.tolerance,
             representation=request.representation,
         )
-        solution = comparison.analytic if request.method == "analytic" else comparison.reference
-        return encode_prediction(request.key, solution, comparison), len(
-            comparison.analytic.intervals
+        solution = comparison.solution
+    else:
+        solution = core.predict(
+            request.model,
+            request.t_s,
+            request.method,
+            tolerance=request.tolerance,
+            representation=request.representation,
         )
-    solution = core.predict(
-        request.model,
-        request.t_s,
-        request.method,
-        tolerance=request.tolerance,
-        representation=request.representation,
-    )
-    intervals = len(solution.intervals) if request.method == "analytic" else None
-    return encode_prediction(request.key, solution), intervals
+    intervals = len(solution.intervals) if solution.method == "analytic" else None
+    return encode_prediction(request, solution, comparison), solution.method, intervals
 
 
 def solve(request: CoreRequest | SpooledRequest, spill_path: str, spill_bytes: int) -> Solved:
@@ -129,7 +130,7 @@ def solve(request: CoreRequest | SpooledRequest, spill_path: str, spill_bytes: i
             with open(request.path, "rb") as f:
                 request = pickle.load(f)
             assert isinstance(request, CoreRequest)
-        document, intervals = _solve(request)
+        document, used, intervals = _solve(request)
     except InvalidRequest:
         raise
     except core.InputError as exc:
@@ -137,7 +138,7 @@ def solve(request: CoreRequest | SpooledRequest, spill_path: str, spill_bytes: i
     except Exception:
         raise ComputeFailure(traceback.format_exc()) from None
     compute_s = time.perf_counter() - started
-    method = "compare" if request.compare else request.method
+    method = "compare" if request.compare else used
     if len(document) <= spill_bytes:
         return Solved(document, method, compute_s, intervals)
     Path(spill_path).write_bytes(document)

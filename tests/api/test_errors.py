@@ -107,7 +107,7 @@ CASES: list[tuple[str, Mutation, list[Any], str]] = [
     ),
     (
         "quaternion not unit",
-        _set("attitude", {"quaternion": [1.0, 0.01, 0.0, 0.0]}),
+        _set("attitude", {"quaternion": [1.0, 0.1, 0.0, 0.0]}),
         ["body", "attitude", "quaternion"],
         "quaternion_norm",
     ),
@@ -315,7 +315,7 @@ CASES: list[tuple[str, Mutation, list[Any], str]] = [
     ),
     (
         "quaternion norm just over",
-        _set("attitude", {"quaternion": [1.0 + 2e-6, 0.0, 0.0, 0.0]}),
+        _set("attitude", {"quaternion": [1.0 + 1.1e-3, 0.0, 0.0, 0.0]}),
         ["body", "attitude", "quaternion"],
         "quaternion_norm",
     ),

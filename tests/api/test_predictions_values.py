@@ -104,12 +104,13 @@ async def test_compare_reports_deviations_against_reference(
     assert cmp["max_nu_deviation"] == pytest.approx(own["nu"], rel=1e-3, abs=1e-8)
     assert 0 < cmp["max_projection_deviation"] < ANALYTIC_DEVIATION
     assert cmp["max_drift_angle_deviation_rad"] >= 0
-    assert cmp["analytic_wall_time_s"] > 0 and cmp["reference_wall_time_s"] > 0
+    assert cmp["method"] == doc["method"] == "analytic"
+    assert cmp["method_wall_time_s"] > 0 and cmp["reference_wall_time_s"] > 0
     assert cmp["time_ratio"] == pytest.approx(
-        cmp["reference_wall_time_s"] / cmp["analytic_wall_time_s"]
+        cmp["reference_wall_time_s"] / cmp["method_wall_time_s"]
     )
     assert cmp["memory_ratio"] == pytest.approx(
-        cmp["reference_peak_memory_bytes"] / cmp["analytic_peak_memory_bytes"]
+        cmp["reference_peak_memory_bytes"] / cmp["method_peak_memory_bytes"]
     )
 
 
