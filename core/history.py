@@ -11,9 +11,34 @@ from scipy.interpolate import CubicSpline
 from core.errors import InputError
 from core.types import AccelerationHistory
 
-__all__ = ["History", "static_history", "compile_history"]
+__all__ = [
+    "History",
+    "static_history",
+    "compile_history",
+    "cubic_extrema",
+    "MAX_SPECIFIC_FORCE_M_S2",
+    "MIN_CUBIC_SPACING_S",
+    "MIN_CUBIC_RELATIVE_SPACING",
+]
 
 FloatArray = NDArray[np.float64]
+
+MAX_SPECIFIC_FORCE_M_S2 = 1.0e4
+"""Largest specific-force component (m/s^2, about 1000 g) a history may reach anywhere: at its
+samples and, for ``cubic``, anywhere on the spline between them (the contract's bound)."""
+
+MIN_CUBIC_SPACING_S = 1.0e-6
+MIN_CUBIC_RELATIVE_SPACING = 1.0e-9
+"""A cubic history's samples must be at least ``max(MIN_CUBIC_SPACING_S,
+MIN_CUBIC_RELATIVE_SPACING * max|t|)`` apart.
+
+Why: a spacing ``h`` among times of size ``T`` is itself rounded by ``1.1e-16 T``; at
+``h >= 1e-9 T`` that is below 1e-7 relative, so the spline's divided differences (and its
+not-a-knot end conditions, singular when a spacing rounds to nothing) are well determined.
+The absolute floor keeps the spline's third-derivative coefficients (``~ dA / h^3``, dA up to
+``2 MAX_SPECIFIC_FORCE_M_S2``) far from overflow in the drift jets, and no accelerometer record
+is sampled faster than 1 MHz. ``linear`` and ``previous`` need no such floor: their values stay
+within the samples whatever the spacing."""
 
 
 @dataclass(frozen=True)
@@ -113,6 +138,14 @@ def compile_history(history: AccelerationHistory) -> History:
     if np.any(np.diff(t) <= 0):
         first = int(np.argmax(np.diff(t) <= 0)) + 1
         raise InputError("history.t_s", f"must be strictly increasing (index {first})")
+    peak = float(np.max(np.abs(a)))
+    if peak > MAX_SPECIFIC_FORCE_M_S2:
+        i, j = np.unravel_index(int(np.argmax(np.abs(a))), a.shape)
+        raise InputError(
+            "history.specific_force_ned_m_s2",
+            f"component {'NED'[j]} is {a[i, j]:.6g} m/s^2 at t = {t[i]:.9g} s (sample {i}),"
+            f" beyond +-{MAX_SPECIFIC_FORCE_M_S2:g} m/s^2",
+        )
     inner = t[1:-1]
     if kind == "previous":
         # Every sample after the first whose value differs from the one before is a jump,
@@ -124,9 +157,81 @@ def compile_history(history: AccelerationHistory) -> History:
         kinks = inner[np.any(slopes[1:] != slopes[:-1], axis=1)]
         return History(kind, t, a, kinks_s=kinks)
     if kind == "cubic":
+        _check_cubic_spacing(t)
         if t.size < 4:
             spline = CubicSpline(t, a, axis=0, bc_type="natural")
         else:
             spline = CubicSpline(t, a, axis=0)
+        _check_cubic_bound(spline)
         return History(kind, t, a, spline=spline)
     raise InputError("history.interpolation", f"unknown interpolation {kind!r}")
+
+
+def _check_cubic_spacing(t: FloatArray) -> None:
+    """Refuse sample spacings too small for a well-conditioned spline (see the constants)."""
+    floor = max(MIN_CUBIC_SPACING_S, MIN_CUBIC_RELATIVE_SPACING * float(np.max(np.abs(t))))
+    h = np.diff(t)
+    if np.any(h < floor):
+        i = int(np.argmax(h < floor))
+        raise InputError(
+            "history.t_s",
+            f"cubic interpolation needs samples at least {floor:.3g} s apart (1e-6 s, and 1e-9"
+            f" of the largest time), but samples {i} and {i + 1} at t = {t[i]:.9g} s are"
+            f" {h[i]:.3g} s apart: use linear interpolation, or drop one of them",
+        )
+
+
+def cubic_extrema(spline: CubicSpline) -> tuple[FloatArray, FloatArray]:
+    """Largest ``|A_j|`` of each component over each segment of a cubic spline, in closed form.
+
+    On segment ``i``, ``A_j(t_i + x) = c0 x^3 + c1 x^2 + c2 x + c3`` for ``x`` in ``[0, h_i]``;
+    its extrema are at the ends and at the real roots of ``3 c0 x^2 + 2 c1 x + c2`` inside,
+    taken by the cancellation-free quadratic formula, vectorized over segments and components.
+
+    Returns
+    -------
+    peak : ndarray, shape (segments, 3)
+        ``max |A_j|`` over the segment.
+    where : ndarray, shape (segments, 3)
+        A time where it is reached.
+    """
+    x_knots = np.asarray(spline.x, dtype=float)
+    c = np.asarray(spline.c, dtype=float)  # (4, segments, 3)
+    h = np.diff(x_knots)[:, None] * np.ones(c.shape[2])
+    c0, c1, c2, c3 = c
+    candidates = [np.zeros_like(h), h]
+    qa, qb, qc = 3.0 * c0, 2.0 * c1, c2
+    with np.errstate(all="ignore"):
+        disc = qb * qb - 4.0 * qa * qc
+        root = np.sqrt(np.where(disc >= 0.0, disc, np.nan))
+        big = -0.5 * (qb + np.copysign(root, qb))  # same sign as -qb: no cancellation
+        quad = (qa != 0.0) & (disc >= 0.0)
+        r1 = np.where(quad & (big != 0.0), big / qa, np.nan)
+        r2 = np.where(quad & (big != 0.0), qc / big, np.where(quad, 0.0, np.nan))
+        lin = np.where((qa == 0.0) & (qb != 0.0), -qc / qb, np.nan)
+    for r in (r1, r2, lin):
+        inside = np.isfinite(r) & (r > 0.0) & (r < h)
+        candidates.append(np.where(inside, r, 0.0))
+    xs = np.stack(candidates)  # (5, segments, 3)
+    with np.errstate(all="ignore"):
+        vals = np.abs(((c0 * xs + c1) * xs + c2) * xs + c3)
+    vals = np.where(np.isfinite(vals), vals, np.inf)
+    best = np.argmax(vals, axis=0)
+    peak = np.take_along_axis(vals, best[None], 0)[0]
+    where = x_knots[:-1, None] + np.take_along_axis(xs, best[None], 0)[0]
+    return peak, where
+
+
+def _check_cubic_bound(spline: CubicSpline) -> None:
+    """Refuse a spline that overshoots the specific-force bound between its samples."""
+    peak, where = cubic_extrema(spline)
+    if not np.all(peak <= MAX_SPECIFIC_FORCE_M_S2):
+        flat = int(np.argmax(np.where(np.isnan(peak), np.inf, peak)))
+        i, j = np.unravel_index(flat, peak.shape)
+        raise InputError(
+            "history",
+            f"the cubic spline through the samples reaches |A_{'NED'[j]}| = {peak[i, j]:.3g}"
+            f" m/s^2 at t = {where[i, j]:.9g} s (between samples {i} and {i + 1}), beyond"
+            f" +-{MAX_SPECIFIC_FORCE_M_S2:g} m/s^2: it overshoots the samples; use linear"
+            " interpolation, or sample the history more evenly",
+        )
