@@ -12,6 +12,7 @@ attitude; the next interval starts from the attitude turned by the finite angle.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -31,8 +32,17 @@ _REFINE_POINTS = 16  # sub-points per refinement pass of an interval end
 _REFINE_PASSES = 1  # then linear interpolation of the miss in a check_step / 16 bracket
 _SINGULARITY_MARGIN = 0.5  # an interval ends by half the time to a blow-up at the latest
 _CHECK_FRACTION = 0.25  # check spacing <= this * tolerance / (rate at which the axis can turn)
+_MAX_BATCH = 4096  # checks evaluated at once: bounds the working memory of a check batch
 MAX_INTERVALS = 50_000
-"""Work budget of one analytic run (under a minute here): more raises WorkLimitError."""
+"""Work budget of one analytic run: more raises WorkLimitError."""
+MAX_CHECKS_EVALUATED = 5_000_000
+"""Work budget of one analytic run in interval-end checks (each is one evaluation of the true
+drift rate at the propagated attitude): more raises WorkLimitError."""
+_TOO_MUCH_WORK = (
+    "the analytic method would need more than {what} here: use method 'picard' (exact and"
+    " fast) or loosen the tolerance"
+)
+_REPRESENTATIONS = ("liouville", "elliptic", "auto")
 _ELLIPTIC_AUTO_RATIO = 1e-3  # 'auto': eq. (7) where |p / nu| > this * (|r nu| + |h|)
 
 
@@ -63,25 +73,44 @@ def _local_law(
 ) -> tuple[_Law, FloatArray]:
     """Axis and law matched to the true model's derivatives at ``t_k`` (MODEL.md 4.1-4.5)."""
     order = 2 if representation == "liouville" else 3
-    jet = problem.omega_jet(t_k, parts, order)
-    nu0 = float(np.linalg.norm(jet[0]))
+    with np.errstate(over="ignore", invalid="ignore"):
+        jet = problem.omega_jet(t_k, parts, order)
+        nu0 = float(np.linalg.norm(jet[0]))
+    if not math.isfinite(nu0):
+        raise InputError("drift", f"the drift rate overflows at t = {t_k:g} s (nu0 = {nu0:g})")
     if nu0 == 0.0:
         return _Law(0.0, 0.0, 0.0), np.zeros(3)
     c = jet[0] / nu0
-    d1 = float(c @ jet[1])
-    turn_rate = float(np.linalg.norm(jet[1] - d1 * c)) / nu0
-    d2 = 2.0 * float(c @ jet[2])
-    y1 = d1 / nu0
-    c0 = (d2 * nu0 - d1 * d1) / nu0**3
-    if not all(math.isfinite(v) for v in (nu0, y1, c0)):
-        raise InputError(
-            "drift", f"the drift rate or its derivatives overflow at t = {t_k:g} s (nu0 = {nu0:g})"
-        )
+    # Where a derivative overflows (a linear history's segment 1e-300 s long has a slope near
+    # 1e304), drop the orders from it on: the law is then of lower order, and the checks at
+    # the propagated attitude still end the interval where it misses.
+    for top in range(order, -1, -1):
+        law = _law_from_jet(jet, top, nu0, c, representation)
+        if law is not None:
+            return law, c
+    raise AssertionError("unreachable: the order-0 law is always finite")
+
+
+def _law_from_jet(
+    jet: FloatArray, top: int, nu0: float, c: FloatArray, representation: Representation
+) -> _Law | None:
+    """The law from the jet's orders ``0..top`` (higher ones taken as 0); None if it overflows."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        d1 = float(c @ jet[1]) if top >= 1 else 0.0
+        turn_rate = float(np.linalg.norm(jet[1] - d1 * c)) / nu0 if top >= 1 else 0.0
+        d2 = 2.0 * float(c @ jet[2]) if top >= 2 else 0.0
+        y1 = d1 / nu0
+        c0 = (d2 * nu0 - d1 * d1) / nu0**3
+        q = 0.25 * y1 * y1 - 0.5 * c0 * nu0
+    if not all(math.isfinite(v) for v in (turn_rate, y1, c0, q)):
+        return None
     law = _Law(nu0, 0.5 * y1, c0, turn_rate=turn_rate)
-    if order == 3:
+    if top == 3:
         from core.elliptic import identify_coefficients, solve_elliptic
 
         d3 = 6.0 * float(c @ jet[3])
+        if not math.isfinite(d3):
+            return None
         rhp = identify_coefficients(nu0, d1, d2, d3)
         if rhp is not None:
             r, h, p = rhp
@@ -90,7 +119,7 @@ def _local_law(
             )
             if use:
                 law.elliptic = solve_elliptic(nu0, d1, r, h, p)
-    return law, c
+    return law
 
 
 def _dcm(q: FloatArray) -> FloatArray:
@@ -151,7 +180,53 @@ class _Check:
         return np.where(np.isfinite(ratio), ratio, np.inf)
 
 
-def _end_of_interval(check: _Check, checks: FloatArray, tolerance: float) -> float | None:
+class _Budget:
+    """Checks evaluated so far in one run, against :data:`MAX_CHECKS_EVALUATED`."""
+
+    def __init__(self) -> None:
+        self.used = 0
+
+    def spend(self, n: int) -> None:
+        self.used += n
+        if self.used > MAX_CHECKS_EVALUATED:
+            raise WorkLimitError(
+                "tolerance", _TOO_MUCH_WORK.format(what=f"{MAX_CHECKS_EVALUATED} checks")
+            )
+
+
+def _check_batches(
+    t_k: float, t_end: float, step: float, kinks: FloatArray
+) -> Iterator[FloatArray]:
+    """Check times ``t_k + i step`` in ``(t_k, t_end)``, the kinks there and ``t_end``, in order.
+
+    Generated lazily in batches of 32, 64, ... up to :data:`_MAX_BATCH` points (plus the kinks
+    that fall in a batch's span), so that memory stays bounded however many checks the
+    interval may take; the run's check budget bounds the time.
+    """
+    span = t_end - t_k
+    count = span / step if step > 0.0 else 0.0  # grid points t_k + i step, i = 1 .. < count
+    begin, size, last = 1.0, 32, t_k
+    while begin < count:
+        idx = np.arange(begin, min(begin + size, count))
+        times = t_k + idx * step
+        times = times[(times > last) & (times < t_end)]
+        hi = float(times[-1]) if times.size else last
+        if kinks.size:
+            inside = kinks[(kinks > last) & (kinks <= hi)]
+            if inside.size:
+                times = np.union1d(times, inside)
+        if times.size:
+            yield times
+            last = hi
+        begin += size
+        size = min(2 * size, _MAX_BATCH)
+    tail = kinks[(kinks > last) & (kinks < t_end)] if kinks.size else kinks
+    yield np.append(tail, t_end)
+
+
+def _end_of_interval(
+    check: _Check, batches: Iterator[FloatArray], tolerance: float, budget: _Budget
+) -> float | None:
     """First time the miss exceeds the tolerance, or ``None`` if every check passes.
 
     A failed check is bracketed by the last passing one, sub-divided once into
@@ -159,44 +234,41 @@ def _end_of_interval(check: _Check, checks: FloatArray, tolerance: float) -> flo
     final bracket, kept only if the miss there is within the tolerance (else the last passing
     sub-point): an interval never ends past the point where its check failed.
     """
-    t_k = check.t_k
-    # Checks in growing batches: an interval usually ends within its first few dozen checks,
-    # while the list may run to the horizon.
-    begin, size = 0, 32
-    while True:
-        batch = checks[begin : begin + size]
-        if batch.size == 0:
-            return None
+    lo, m_lo = check.t_k, 0.0
+    for batch in batches:
+        budget.spend(batch.size)
         miss = check.miss(batch)
         bad = miss > tolerance
         if np.any(bad):
             break
-        begin, size = begin + size, 2 * size
+        lo, m_lo = float(batch[-1]), float(miss[-1])
+    else:
+        return None
     first = int(np.argmax(bad))
     if first > 0:
-        lo, m_lo = batch[first - 1], miss[first - 1]
-    elif begin > 0:
-        lo, m_lo = checks[begin - 1], float(check.miss(checks[begin - 1 : begin])[0])
-    else:
-        lo, m_lo = t_k, 0.0
-    hi, m_hi = batch[first], miss[first]
+        lo, m_lo = float(batch[first - 1]), float(miss[first - 1])
+    hi, m_hi = float(batch[first]), float(miss[first])
     for _ in range(_REFINE_PASSES):
-        sub = np.linspace(lo, hi, _REFINE_POINTS + 1)[1:-1]
+        sub = np.unique(np.linspace(lo, hi, _REFINE_POINTS + 1)[1:-1])
+        sub = sub[(sub > lo) & (sub < hi)]
+        budget.spend(sub.size)
         m_sub = check.miss(sub)
         sbad = m_sub > tolerance
         if np.any(sbad):
             i = int(np.argmax(sbad))
-            hi, m_hi = sub[i], m_sub[i]
+            hi, m_hi = float(sub[i]), float(m_sub[i])
             if i > 0:
-                lo, m_lo = sub[i - 1], m_sub[i - 1]
+                lo, m_lo = float(sub[i - 1]), float(m_sub[i - 1])
         elif sub.size:
-            lo, m_lo = sub[-1], m_sub[-1]
+            lo, m_lo = float(sub[-1]), float(m_sub[-1])
     t_end = lo
-    if np.isfinite(m_hi) and m_hi > m_lo:
+    if math.isfinite(m_hi) and m_hi > m_lo:
         guess = lo + (tolerance - m_lo) / (m_hi - m_lo) * (hi - lo)
-        if lo < guess < hi and check.miss(np.array([guess]))[0] <= tolerance:
-            t_end = guess
-    return float(t_end)
+        if lo < guess < hi:
+            budget.spend(1)
+            if check.miss(np.array([guess]))[0] <= tolerance:
+                t_end = guess
+    return t_end
 
 
 def solve_analytic(
@@ -229,8 +301,18 @@ def solve_analytic(
     DriftSolution
         ``method = "analytic"`` with the interval table.
     """
+    if representation not in _REPRESENTATIONS:
+        raise InputError(
+            "representation",
+            f"unknown representation {representation!r}: expected one of"
+            f" {', '.join(map(repr, _REPRESENTATIONS))}",
+        )
     horizon = float(t_s[-1])
-    default_step = check_step_s if check_step_s else (horizon / 100.0 if horizon > 0 else 1.0)
+    default_step = check_step_s if check_step_s else horizon / 100.0
+    if not default_step > 0.0:  # a horizon so short (or 0) that 1 % of it underflows
+        default_step = horizon
+    # The Earth's turn matters only if the drift depends on the specific force at all.
+    earth_pace = problem.rate_rad_s if problem.polynomial.max_power > 0 else 0.0
     max_len = max_interval_s if max_interval_s else math.inf
     jumps = problem.history.jumps_s
     jumps = jumps[(jumps > 0.0) & (jumps <= horizon)]
@@ -238,6 +320,7 @@ def solve_analytic(
     kinks = kinks[(kinks > 0.0) & (kinks < horizon)]
     stepped = problem.history.kind == "previous"
     forced = 0
+    budget = _Budget()
 
     intervals: list[Interval] = []
     laws: list[_Law] = []
@@ -250,9 +333,7 @@ def solve_analytic(
     while True:
         if len(intervals) >= MAX_INTERVALS:
             raise WorkLimitError(
-                "tolerance",
-                f"the analytic method needs more than {MAX_INTERVALS} intervals here:"
-                " loosen the tolerance or shorten the horizon",
+                "tolerance", _TOO_MUCH_WORK.format(what=f"{MAX_INTERVALS} intervals")
             )
         # On a step history the interval cannot cross a jump: hold the value it starts with,
         # so that the check at its end (the jump) sees the left limit.
@@ -262,11 +343,13 @@ def solve_analytic(
         # Checks every 1 % of the horizon by default, but never coarser than the dynamics
         # allow: the true axis turns away from c at about |omega'_perp| / nu0 (and gravity
         # turns in platform axes at the Earth rate).
-        pace = local.rate_rad_s + law.turn_rate
+        pace = earth_pace + law.turn_rate
         step = default_step
         if not check_step_s and pace > 0.0:
             step = min(step, _CHECK_FRACTION * max(tolerance, 1e-6) / pace)
-        min_len = step / _REFINE_POINTS**2
+        # The shortest step taken where the miss fails at once; at least one ulp of t_k so
+        # that the run always moves on.
+        min_len = max(step / _REFINE_POINTS**2, math.nextafter(t_k, math.inf) - t_k)
         caps = [(horizon, "end"), (t_k + max_len, "max_length")]
         j = int(np.searchsorted(jumps, t_k, side="right"))
         if j < jumps.size:
@@ -276,10 +359,8 @@ def solve_analytic(
             caps.append((t_k + _SINGULARITY_MARGIN * tau_sing, "singularity"))
         t_end, reason = min(caps)
         if t_end > t_k:
-            checks = np.append(np.arange(t_k + step, t_end, step), t_end)
-            if kinks.size:
-                checks = np.union1d(checks, kinks[(kinks > t_k) & (kinks < t_end)])
-            found = _end_of_interval(_Check(local, t_k, parts, c, law), checks, tolerance)
+            batches = _check_batches(t_k, t_end, step, kinks)
+            found = _end_of_interval(_Check(local, t_k, parts, c, law), batches, tolerance, budget)
             if found is not None and found < t_end:
                 if found - t_k >= min_len:
                     t_end, reason = found, "tolerance"
