@@ -1,15 +1,22 @@
-"""Reading a request body under a size limit; large bodies go to a spool file as they arrive."""
+"""Reading a request body under a size limit; a large body goes to a file as it arrives.
+
+Up to ``inline_bytes`` the body is held in memory (a ``SpooledTemporaryFile`` below its rollover
+size); past that, every byte goes to a named file in the pool's scratch directory, so that the
+server never holds more than ``inline_bytes`` of any body and a worker process can parse it from
+its path. (A ``SpooledTemporaryFile`` that rolls over moves to an unnamed file, which another
+process cannot open: hence the switch to a ``NamedTemporaryFile`` at the same size.)
+"""
 
 from __future__ import annotations
 
-import os
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
+from typing import IO
 
 from starlette.requests import Request
 
 from app.errors import ProblemException
-from app.spool import Spool
 
 __all__ = ["ReceivedBody", "read_limited_body"]
 
@@ -23,12 +30,6 @@ class ReceivedBody:
     path: Path | None = None
 
 
-def _write_all(fd: int, data: bytes) -> None:
-    view = memoryview(data)
-    while view:
-        view = view[os.write(fd, view) :]
-
-
 def _too_large(max_bytes: int) -> ProblemException:
     return ProblemException(
         413,
@@ -39,12 +40,13 @@ def _too_large(max_bytes: int) -> ProblemException:
 
 
 async def read_limited_body(
-    request: Request, max_bytes: int, spool: Spool, inline_bytes: int
+    request: Request, max_bytes: int, spool: Path | str, inline_bytes: int
 ) -> ReceivedBody:
     """The whole body, or 413 as soon as it is known to exceed ``max_bytes``.
 
     A declared ``Content-Length`` above the limit is refused before any of the body is read; a
-    chunked (or lying) body is refused as soon as the bytes received pass the limit.
+    chunked (or lying) body is refused as soon as the bytes received pass the limit. ``spool``
+    is the directory of large bodies; the caller removes the file of the one returned.
     """
     declared = request.headers.get("content-length")
     if declared is not None:
@@ -54,34 +56,29 @@ async def read_limited_body(
             raise ProblemException(400, "Bad Request", "Content-Length is not an integer") from None
         if length > max_bytes:
             raise _too_large(max_bytes)
-    chunks: list[bytes] = []
     size = 0
-    path: Path | None = None
-    fd = -1
+    on_disk: IO[bytes] | None = None
     try:
-        async for chunk in request.stream():
-            size += len(chunk)
-            if size > max_bytes:
-                raise _too_large(max_bytes)
-            if fd < 0:
-                chunks.append(chunk)
-                if size > inline_bytes:
-                    path = spool.new_path(".body")
-                    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
-                    for held in chunks:
-                        _write_all(fd, held)
-                    chunks = []
-            else:
-                _write_all(fd, chunk)
+        with tempfile.SpooledTemporaryFile(max_size=inline_bytes) as memory:
+            async for chunk in request.stream():
+                size += len(chunk)
+                if size > max_bytes:
+                    raise _too_large(max_bytes)
+                if on_disk is None and size > inline_bytes:
+                    # Outlives this function: the caller hands its path on, then removes it.
+                    on_disk = tempfile.NamedTemporaryFile(  # noqa: SIM115
+                        suffix=".body", dir=spool, delete=False
+                    )
+                    memory.seek(0)
+                    on_disk.write(memory.read())
+                (memory if on_disk is None else on_disk).write(chunk)
+            if on_disk is None:
+                memory.seek(0)
+                return ReceivedBody(size, data=memory.read())
+        on_disk.close()
+        return ReceivedBody(size, path=Path(on_disk.name))
     except BaseException:
-        if fd >= 0:
-            os.close(fd)
-            fd = -1
-        Spool.remove(path)
+        if on_disk is not None:
+            on_disk.close()
+            Path(on_disk.name).unlink(missing_ok=True)
         raise
-    finally:
-        if fd >= 0:
-            os.close(fd)
-    if path is not None:
-        return ReceivedBody(size, path=path)
-    return ReceivedBody(size, data=b"".join(chunks))

@@ -1,26 +1,31 @@
-"""The jobs a request needs, as plain functions a worker process can run.
+"""The jobs of one prediction, as plain functions a worker process (or a thread) runs.
 
-``prepare``: body -> validated core request with its cache key (JSON parsing and validation hold
-the GIL, so large bodies are prepared in a worker from a spool file, and the core request stays
-in a file beside it). ``solve``: core request -> response bytes, spilled to a file when large,
-with the figures the web process records as metrics (workers never touch the metrics).
-Every exception leaving them pickles (``InvalidRequest``, ``ComputeFailure``).
+``prepare``: body -> validated core request with its cache key and estimated cost (JSON parsing
+and validation hold the GIL: a large body is prepared in a worker from its file by
+``prepare_file``, and the core request waits in a file beside it). ``solve``: core request ->
+the response bytes (computed and encoded), spilled to a file when large, with the figures the web
+process records as metrics (workers never touch the metrics).
+
+This module imports no web code: the forkserver preloads it, and every worker forks from there.
+Every exception leaving a job pickles (``InvalidRequest``, ``ComputeFailure``).
 """
 
 from __future__ import annotations
 
+import copy
+import json
 import os
 import pickle
 import signal
+import tempfile
 import time
 import traceback
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, TypeVar
 
 import core
 from api_schemas import (
+    SEED_SCENARIO_REQUEST,
     CoreRequest,
     InvalidRequest,
     Limits,
@@ -32,23 +37,22 @@ from api_schemas import (
 
 __all__ = [
     "prepare",
-    "prepare_spooled",
+    "prepare_file",
     "solve",
-    "run_marked",
+    "estimated_cost_s",
     "ping",
     "sleep",
+    "warm",
     "init_worker",
+    "Prepared",
     "Solved",
     "Spilled",
     "ComputeFailure",
 ]
 
 
-T = TypeVar("T")
-
-
 class ComputeFailure(RuntimeError):
-    """A bug met in a worker, carried back as its formatted traceback."""
+    """A bug met in a job, carried back as its formatted traceback."""
 
 
 @dataclass(frozen=True)
@@ -65,18 +69,25 @@ class Solved:
 
     document: bytes | Spilled
     method: str
-    """``analytic``, ``numerical``, or ``compare`` (both ran)."""
+    """The method that produced the numbers (``auto`` resolved), or ``compare``."""
     compute_s: float
     intervals: int | None
     """Intervals of the analytic method, when it ran."""
 
 
 @dataclass(frozen=True)
-class SpooledRequest:
-    """A prepared request whose core inputs wait in ``path`` for ``solve``."""
+class Prepared:
+    """A request prepared in a worker; its core inputs wait, pickled, in ``path``."""
 
     key: str
+    estimated_cost_s: float | None
     path: str
+
+
+def estimated_cost_s(request: CoreRequest | Prepared) -> float | None:
+    """The up-front estimate of the request's CPU seconds, if the contract gives one."""
+    cost = getattr(request, "estimated_cost_s", None)
+    return float(cost) if cost is not None else None
 
 
 def prepare(body: bytes, limits: Limits) -> CoreRequest:
@@ -90,16 +101,17 @@ def prepare(body: bytes, limits: Limits) -> CoreRequest:
         raise ComputeFailure(traceback.format_exc()) from None
 
 
-def prepare_spooled(body_path: str, core_path: str, limits: Limits) -> SpooledRequest:
-    """``prepare`` from a body file; the core request is pickled to ``core_path``."""
+def prepare_file(body_path: str, scratch: str, limits: Limits) -> Prepared:
+    """``prepare`` from a body file; the core request is pickled to a new file in ``scratch``."""
     request = prepare(Path(body_path).read_bytes(), limits)
-    with open(core_path, "wb") as f:
+    fd, path = tempfile.mkstemp(suffix=".core", dir=scratch)
+    with os.fdopen(fd, "wb") as f:
         pickle.dump(request, f, protocol=pickle.HIGHEST_PROTOCOL)
-    return SpooledRequest(request.key, core_path)
+    return Prepared(request.key, estimated_cost_s(request), path)
 
 
 def _solve(request: CoreRequest) -> tuple[bytes, str, int | None]:
-    """The document, the solver that ran, and the interval count when it was the analytic one."""
+    """The document, the method that produced its numbers, and its analytic interval count."""
     comparison = None
     if request.compare:
         comparison = core.compare(
@@ -122,15 +134,15 @@ def _solve(request: CoreRequest) -> tuple[bytes, str, int | None]:
     return encode_prediction(request, solution, comparison), solution.method, intervals
 
 
-def solve(request: CoreRequest | SpooledRequest, spill_path: str, spill_bytes: int) -> Solved:
-    """The ``Prediction`` document; written to ``spill_path`` if longer than ``spill_bytes``."""
+def solve(request: CoreRequest | Prepared, scratch: str, spill_bytes: int) -> Solved:
+    """The ``Prediction`` document; written to a file in ``scratch`` if over ``spill_bytes``."""
     started = time.perf_counter()
     try:
-        if isinstance(request, SpooledRequest):
+        if isinstance(request, Prepared):
             with open(request.path, "rb") as f:
                 request = pickle.load(f)
             assert isinstance(request, CoreRequest)
-        document, used, intervals = _solve(request)
+        document, method, intervals = _solve(request)
     except InvalidRequest:
         raise
     except core.InputError as exc:
@@ -138,28 +150,35 @@ def solve(request: CoreRequest | SpooledRequest, spill_path: str, spill_bytes: i
     except Exception:
         raise ComputeFailure(traceback.format_exc()) from None
     compute_s = time.perf_counter() - started
-    method = "compare" if request.compare else used
+    if request.compare:
+        method = "compare"
     if len(document) <= spill_bytes:
         return Solved(document, method, compute_s, intervals)
-    Path(spill_path).write_bytes(document)
-    return Solved(Spilled(spill_path, len(document)), method, compute_s, intervals)
-
-
-def run_marked(marker: str, fn: Callable[..., T], *args: Any) -> T:
-    """``fn(*args)``, after creating the file ``marker``: it tells when the job really started."""
-    os.close(os.open(marker, os.O_WRONLY | os.O_CREAT, 0o600))
-    return fn(*args)
+    fd, path = tempfile.mkstemp(suffix=".json", dir=scratch)
+    with os.fdopen(fd, "wb") as f:
+        f.write(document)
+    return Solved(Spilled(path, len(document)), method, compute_s, intervals)
 
 
 def ping() -> bool:
-    """A no-op job: starts a worker, or shows that one answers."""
+    """A no-op job: shows that a worker answers."""
     return True
 
 
 def sleep(seconds: float) -> float:
-    """A job that only takes time (tests of the compute time limit)."""
+    """A job that only takes time (tests of the time limit and of admission)."""
     time.sleep(seconds)
     return seconds
+
+
+def warm(hold_s: float) -> bool:
+    """A small prediction, so that the first request finds every lazy import and cache done;
+    then ``hold_s`` of idling, so that concurrent warm-ups land on distinct workers."""
+    request = copy.deepcopy(SEED_SCENARIO_REQUEST)
+    request["output"] = {"t_s": [0.0, 10.0]}
+    solve(prepare(json.dumps(request).encode(), Limits()), tempfile.gettempdir(), 1 << 30)
+    time.sleep(hold_s)
+    return True
 
 
 WORKER_NICENESS = 10

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+import math
 from collections.abc import Mapping
 from http import HTTPStatus
 from typing import Any
@@ -15,6 +16,8 @@ from starlette.requests import Request
 from starlette.responses import Response
 
 from api_schemas import PROBLEM_MEDIA_TYPE, PROBLEM_TYPES, FieldError, InvalidRequest
+from app.compute import ComputeFailure
+from app.workers import ComputeTimeout, Overloaded, PoolStopped, WorkerDied
 
 __all__ = ["ProblemException", "problem_response", "install_error_handlers"]
 
@@ -51,6 +54,12 @@ class ProblemException(Exception):
         self.headers = headers
 
 
+def _problem_type(problem: str | None) -> str:
+    if not problem:
+        return "about:blank"
+    return PROBLEM_TYPES.get(problem) or f"urn:gyrodrift:problem:{problem}"
+
+
 def problem_response(
     status: int,
     detail: str | None = None,
@@ -62,7 +71,7 @@ def problem_response(
     headers: Mapping[str, str] | None = None,
 ) -> Response:
     body: dict[str, Any] = {
-        "type": PROBLEM_TYPES[problem] if problem else "about:blank",
+        "type": _problem_type(problem),
         "title": title or HTTPStatus(status).phrase,
         "status": status,
     }
@@ -119,9 +128,52 @@ async def _on_http_exception(_: Request, exc: Exception) -> Response:
     return problem_response(exc.status_code, detail, headers=exc.headers)
 
 
+def _retry_after(seconds: float) -> dict[str, str]:
+    return {"Retry-After": str(max(1, math.ceil(seconds)))}
+
+
+async def _on_compute_error(request: Request, exc: Exception) -> Response:
+    """The transport's errors (``app.workers``): all 503, the service itself is fine."""
+    if isinstance(exc, ComputeTimeout):
+        return problem_response(
+            503,
+            f"{exc}; it was stopped: ask for fewer output points, a shorter horizon, fewer "
+            "samples or a looser tolerance",
+            title="Computation timed out",
+            problem="compute-timeout",
+        )
+    if isinstance(exc, Overloaded):
+        return problem_response(
+            503,
+            f"the service is at capacity: {exc}; retry later",
+            title="Overloaded",
+            problem="overloaded",
+            headers=_retry_after(exc.retry_after_s),
+        )
+    if isinstance(exc, WorkerDied):
+        return problem_response(
+            503,
+            "a worker process died while computing (it has been replaced); retry",
+            problem="worker-failed",
+            headers=_retry_after(1.0),
+        )
+    assert isinstance(exc, PoolStopped)
+    return problem_response(503, str(exc), headers={"Connection": "close"} | _retry_after(1.0))
+
+
+async def _on_compute_failure(request: Request, exc: Exception) -> Response:
+    assert isinstance(exc, ComputeFailure)
+    log.error("error in a computation on %s %s:\n%s", request.method, request.url.path, exc)
+    return problem_response(500, "an unexpected error occurred; it has been logged")
+
+
 async def _on_unexpected(request: Request, exc: Exception) -> Response:
     log.exception("unhandled error on %s %s", request.method, request.url.path, exc_info=exc)
-    return problem_response(500, "an unexpected error occurred; it has been logged")
+    # Starlette raises the error again once this is sent, and uvicorn then closes the connection:
+    # the client is told so.
+    return problem_response(
+        500, "an unexpected error occurred; it has been logged", headers={"Connection": "close"}
+    )
 
 
 def install_error_handlers(app: FastAPI) -> None:
@@ -129,4 +181,7 @@ def install_error_handlers(app: FastAPI) -> None:
     app.add_exception_handler(InvalidRequest, _on_invalid_request)
     app.add_exception_handler(RequestValidationError, _on_request_validation)
     app.add_exception_handler(StarletteHTTPException, _on_http_exception)
+    for error in (ComputeTimeout, Overloaded, WorkerDied, PoolStopped):
+        app.add_exception_handler(error, _on_compute_error)
+    app.add_exception_handler(ComputeFailure, _on_compute_failure)
     app.add_exception_handler(Exception, _on_unexpected)

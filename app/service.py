@@ -1,9 +1,26 @@
-"""Predictions with caching: validate off the event loop, look up by key, compute once per key."""
+"""One prediction, start to end: parse, key, look up, compute once per key, encode, cache.
+
+The use case; where each step runs is the transport's business (``app.workers``), and what each
+step does is in the jobs (``app.compute``). A POST goes router -> ``PredictionService.predict``
+-> ``WorkPool.run`` -> ``compute.prepare``/``compute.solve`` -> core.
+
+Where the steps run, by size:
+
+- a body up to ``inline_parse_bytes`` is parsed here, on the event loop (about 2 ms at 256 KiB:
+  a hop to a thread would cost more than it hides, as parsing holds the GIL either way); a larger
+  one, from its file, in a worker process;
+- a request estimated under ``local_compute_s`` with a small body is computed in a thread of this
+  process when that thread is free (no round trip to a worker); any other in a worker, admitted
+  by its estimated cost (``app.workers.Admission``).
+"""
 
 from __future__ import annotations
 
 import re
 from dataclasses import dataclass
+from pathlib import Path
+
+from anyio import CapacityLimiter
 
 from api_schemas import CoreRequest
 from app import compute
@@ -11,12 +28,17 @@ from app.body import ReceivedBody
 from app.cache import CacheHit, Layer, SingleFlight, TieredCache
 from app.metrics import ANALYTIC_INTERVALS, COMPUTE_DURATION
 from app.settings import Settings
-from app.spool import Spool, read_whole_file
 from app.workers import WorkPool
 
-__all__ = ["PredictionService", "PredictionResult"]
+__all__ = ["PredictionService", "PredictionResult", "PARSE_S_PER_BYTE"]
 
 _KEY = re.compile(r"[0-9a-f]{64}")
+
+PARSE_S_PER_BYTE = 1.0e-8
+"""Estimated CPU seconds to parse and validate one byte of body (0.72 s for an 82 MB body of
+1e6 samples, measured on the 2-core lab machine)."""
+
+Job = CoreRequest | compute.Prepared
 
 
 @dataclass(frozen=True)
@@ -31,36 +53,40 @@ class PredictionResult:
         return self.layer is not None
 
 
-Job = CoreRequest | compute.SpooledRequest
-
-
 class PredictionService:
-    """What the routes call; owns the cache, the single-flight table, the pool and the spool."""
+    """What the routes call; owns the cache, the single-flight table and the pool."""
 
-    def __init__(
-        self, settings: Settings, cache: TieredCache, pool: WorkPool, spool: Spool
-    ) -> None:
+    def __init__(self, settings: Settings, cache: TieredCache, pool: WorkPool) -> None:
         self.limits = settings.limits()
         self.max_body_bytes = settings.max_body_bytes
         self.inline_bytes = settings.inline_parse_bytes
         self.compute_timeout_s = settings.compute_timeout_s
+        self.local_compute_s = settings.local_compute_s
         self.cache = cache
         self.pool = pool
-        self.spool = spool
         self.flights: SingleFlight[tuple[bytes, Layer | None]] = SingleFlight()
-        self.computations = 0
+        self._local = CapacityLimiter(1)
+
+    @property
+    def spool(self) -> Path:
+        """The directory where large bodies are written as they arrive."""
+        return self.pool.scratch
 
     async def _prepare(self, body: ReceivedBody) -> Job:
         if body.path is None:
             assert body.data is not None
-            return await self.pool.run_in_thread(compute.prepare, body.data, self.limits)
+            return compute.prepare(body.data, self.limits)
         try:
-            core_path = self.spool.new_path(".core")
             return await self.pool.run(
-                compute.prepare_spooled, str(body.path), str(core_path), self.limits
+                compute.prepare_file,
+                str(body.path),
+                str(self.pool.scratch),
+                self.limits,
+                cost_s=body.size * PARSE_S_PER_BYTE,
+                timeout_s=self.compute_timeout_s,
             )
         finally:
-            self.spool.remove(body.path)
+            body.path.unlink(missing_ok=True)
 
     async def predict(self, body: ReceivedBody) -> PredictionResult:
         """The ``Prediction`` document for a request body (from the cache when it can)."""
@@ -74,37 +100,58 @@ class PredictionService:
             (document, layer), _ = await self.flights.run(job.key, lambda: self._compute(job))
             return PredictionResult(job.key, document, layer)
         finally:
-            if not leader and isinstance(job, compute.SpooledRequest):
-                self.spool.remove(job.path)
+            if not leader and isinstance(job, compute.Prepared):
+                Path(job.path).unlink(missing_ok=True)
 
     async def _compute(self, job: Job) -> tuple[bytes, Layer | None]:
-        """The flight of a key: it owns ``job`` (and its spool file) from here on."""
-        spill = self.spool.new_path(".json")
+        """The flight of a key: it owns ``job`` (and its file) from here on."""
         try:
             # A flight of the same key may have finished between our miss and this one.
             hit: CacheHit | None = await self.cache.lookup(job.key)
             if hit is not None:
                 return hit.value, hit.layer
-            self.computations += 1
-            solved = await self.pool.run(
-                compute.solve,
-                job,
-                str(spill),
-                self.inline_bytes,
-                timeout_s=self.compute_timeout_s,
-            )
+            solved = await self._solve(job)
             COMPUTE_DURATION.labels(solved.method).observe(solved.compute_s)
             if solved.intervals is not None:
                 ANALYTIC_INTERVALS.observe(solved.intervals)
             document = solved.document
             if isinstance(document, compute.Spilled):
-                document = await self.pool.run_in_thread(
-                    read_whole_file, document.path, document.size
-                )
+                path = Path(document.path)
+                try:  # the kernel copies with the GIL released
+                    document = await self.pool.run_in_thread(path.read_bytes)
+                finally:
+                    path.unlink(missing_ok=True)
             await self.cache.put(job.key, document)
             return document, None
         finally:
-            self.spool.remove(spill, job.path if isinstance(job, compute.SpooledRequest) else None)
+            if isinstance(job, compute.Prepared):
+                Path(job.path).unlink(missing_ok=True)
+
+    async def _solve(self, job: Job) -> compute.Solved:
+        cost_s = compute.estimated_cost_s(job)
+        scratch = str(self.pool.scratch)
+        if (
+            cost_s is not None
+            and cost_s < self.local_compute_s
+            and isinstance(job, CoreRequest)
+            and self._local.available_tokens > 0
+        ):
+            return await self.pool.run_in_thread(
+                compute.solve,
+                job,
+                scratch,
+                self.inline_bytes,
+                timeout_s=self.compute_timeout_s,
+                limiter=self._local,
+            )
+        return await self.pool.run(
+            compute.solve,
+            job,
+            scratch,
+            self.inline_bytes,
+            cost_s=cost_s,
+            timeout_s=self.compute_timeout_s,
+        )
 
     async def lookup(self, key: str) -> CacheHit | None:
         """A cached document by id; ids that cannot be keys are not looked up anywhere."""

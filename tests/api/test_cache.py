@@ -12,6 +12,7 @@ import httpx
 import pytest
 
 from app.cache import LruByteCache, SingleFlight
+from app.metrics import COMPUTE_DURATION
 from app.main import create_app
 from app.settings import Settings
 from tests.api.conftest import serving
@@ -155,17 +156,27 @@ async def test_unknown_id_is_404_problem(api: httpx.AsyncClient) -> None:
         assert "x" * 100 not in response.text
 
 
+def _computations() -> float:
+    """Predictions computed by this process so far (the compute-time histogram's count)."""
+    return sum(
+        sample.value
+        for metric in COMPUTE_DURATION.collect()
+        for sample in metric.samples
+        if sample.name.endswith("_count")
+    )
+
+
 async def test_identical_concurrent_requests_compute_once(
     api: httpx.AsyncClient, seed_request: dict[str, Any]
 ) -> None:
     service = api.app.state.service  # type: ignore[attr-defined]
     request = _fresh(seed_request, 18.5)
     request["output"] = {"t_end_s": 1000.0, "step_s": 1.0}
-    before = service.computations
+    before = _computations()
     responses = await asyncio.gather(*(api.post("/v1/predictions", json=request) for _ in range(8)))
     assert {r.status_code for r in responses} == {200}
     assert len({r.content for r in responses}) == 1
-    assert service.computations - before == 1
+    assert _computations() - before == 1
     assert len(service.flights) == 0
 
 

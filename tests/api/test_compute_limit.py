@@ -1,4 +1,4 @@
-"""The compute time limit: an overrunning job is stopped, others are not lost, the service lives."""
+"""The compute time limit: an overrunning job's worker alone is stopped, the service lives."""
 
 from __future__ import annotations
 
@@ -12,26 +12,30 @@ import pytest
 from app import compute
 from app.main import create_app
 from app.settings import Settings
-from app.workers import ComputeTimeout, WorkPool
+from app.workers import AdmissionPolicy, ComputeTimeout, WorkPool
 from tests.api.conftest import serving
 
 pytestmark = pytest.mark.anyio
 
+# Every job in the main lane of two workers, none reserved: the tests here are about the limit.
+_NO_LANES = AdmissionPolicy(fast_lane_s=0.0, fast_lane_workers=0)
 
-async def test_an_overrunning_job_is_stopped_and_a_job_beside_it_is_rerun() -> None:
-    pool = WorkPool(2)
+
+async def test_an_overrunning_job_is_stopped_and_a_job_beside_it_runs_on() -> None:
+    pool = WorkPool(2, _NO_LANES)
     pool.start()
     try:
         await pool.warm_up()
         started = time.perf_counter()
         slow = asyncio.ensure_future(pool.run(compute.sleep, 30.0, timeout_s=0.5))
-        beside = asyncio.ensure_future(pool.run(compute.sleep, 1.0))
+        beside = asyncio.ensure_future(pool.run(compute.sleep, 1.5))
         with pytest.raises(ComputeTimeout) as caught:
             await slow
         assert time.perf_counter() - started < 2.0  # stopped at the limit, not after 30 s
-        assert caught.value.status == 503 and "0.5 s" in caught.value.detail
-        assert await beside == 1.0  # killed with the old pool, run again on the new one
-        assert pool.restarts == 1 and pool.healthy
+        assert caught.value.limit_s == 0.5 and "0.5 s" in str(caught.value)
+        assert await beside == 1.5  # its worker was not touched: it ran once, to its end
+        assert time.perf_counter() - started < 2.5
+        assert pool.healthy
         assert await pool.run(compute.ping, timeout_s=5.0) is True
     finally:
         pool.close()
@@ -47,21 +51,23 @@ async def test_a_queued_job_has_its_full_limit_once_it_starts() -> None:
         # Waits ~0.6 s behind the first, then runs 0.4 s: within its 0.8 s limit.
         second = asyncio.ensure_future(pool.run(compute.sleep, 0.4, timeout_s=0.8))
         assert await asyncio.gather(first, second) == [0.6, 0.4]
-        assert pool.restarts == 0
     finally:
         pool.close()
 
 
 async def test_thread_jobs_time_out_too() -> None:
     pool = WorkPool(0)
-    started = time.perf_counter()
-    with pytest.raises(ComputeTimeout):
-        await pool.run(compute.sleep, 1.0, timeout_s=0.1)
-    assert time.perf_counter() - started < 0.5
+    try:
+        started = time.perf_counter()
+        with pytest.raises(ComputeTimeout):
+            await pool.run(compute.sleep, 1.0, timeout_s=0.1)
+        assert time.perf_counter() - started < 0.5
+    finally:
+        pool.close()
 
 
 def _slow_request(seed_request: dict[str, Any]) -> dict[str, Any]:
-    """About 4 s of numerical integration (1e7 s horizon) for two output points."""
+    """Seconds of numerical integration (1e7 s horizon) for two output points."""
     request = copy.deepcopy(seed_request)
     request["method"] = "numerical"
     request["output"] = {"t_s": [0.0, 1.0e7]}
@@ -81,7 +87,7 @@ async def test_overrunning_request_is_a_503_problem_and_the_service_stays_health
         started = time.perf_counter()
         response = await api.post("/v1/predictions", json=_slow_request(seed_request))
         assert time.perf_counter() - started < 3.0
-        assert response.status_code == 503
+        assert response.status_code == 503, response.text
         assert response.headers["content-type"] == "application/problem+json"
         problem = response.json()
         assert problem["type"] == "urn:gyrodrift:problem:compute-timeout"
