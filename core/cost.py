@@ -49,7 +49,7 @@ _NUMERICAL_STEPS_PER_RAD = 8.0
 _NUMERICAL_S_PER_SEGMENT = 3.0e-3  # a restart: solver set-up and the first steps
 
 _AXIS_SAMPLES = 20_000  # at most this many times to measure the axis turn on
-_ANALYTIC_TURN_PER_TOLERANCE = 3.0  # an interval lasts about this many tolerances of axis turn
+_ANALYTIC_TURN_PER_TOLERANCE = 0.9  # measured: an interval lasts ~0.9 tolerance of axis turn
 _PICARD_NODES_PER_WINDOW = 12
 _PICARD_TURN_PER_WINDOW_RAD = 0.5  # gravity (Earth rate, the load) turn a window resolves
 
@@ -150,7 +150,7 @@ def _costs(
     n_out = float(t_s.size)
     turn, nu_max = _axis_turn(model, _sample_times(model, t_end))
     jumps, kinks = _breaks(model, t_end)
-    intervals = 1.0 + jumps + turn / (_ANALYTIC_TURN_PER_TOLERANCE * max(tolerance, 1e-6))
+    intervals = max(1.0, turn / (_ANALYTIC_TURN_PER_TOLERANCE * max(tolerance, 1e-6))) + jumps
     checks = intervals * 40.0 + kinks
     analytic = (
         intervals * _ANALYTIC_S_PER_INTERVAL + checks * _ANALYTIC_S_PER_CHECK
