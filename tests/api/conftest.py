@@ -21,7 +21,7 @@ VECTORS = Path(__file__).resolve().parents[2].parent / "shared" / "vectors" / "s
 
 def load_vectors() -> dict[str, Any]:
     if not VECTORS.exists():
-        pytest.skip(f"reference vectors not found at {VECTORS}", allow_module_level=True)
+        pytest.fail(f"reference vectors not found at {VECTORS} (shared/ beside the checkout)")
     data: dict[str, Any] = json.loads(VECTORS.read_text())
     return data
 

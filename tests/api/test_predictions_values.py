@@ -14,7 +14,10 @@ from api_schemas import Prediction
 
 pytestmark = pytest.mark.anyio
 
-NUMERICAL_RTOL = 1e-6  # of max nu (rates) or of max |drift angle| (angles)
+# Of max nu (rates) or of max |drift angle| (angles): the JSON round trip is exact (shortest
+# repr), so the service answers as the core does, whose reference agrees with the vectors to
+# 3e-15 (rates) and 3e-13 (angles, 1e4 s); see tests/core/test_reference.py.
+NUMERICAL_RTOL = 2e-12
 ANALYTIC_DEVIATION = 1e-2  # the paper's 1 %
 
 

@@ -17,7 +17,7 @@ VECTORS = Path(__file__).resolve().parents[3] / "shared" / "vectors" / "seed_sce
 @pytest.fixture(scope="session")
 def vectors() -> dict[str, Any]:
     if not VECTORS.exists():
-        pytest.skip(f"reference vectors not found at {VECTORS}")
+        pytest.fail(f"reference vectors not found at {VECTORS} (shared/ beside the checkout)")
     data: dict[str, Any] = json.loads(VECTORS.read_text())
     return data
 

@@ -19,11 +19,14 @@ def test_matches_shared_vectors(vectors: dict[str, Any], horizon: str) -> None:
     t = np.asarray(v["t_s"])
     sol = core.predict(seed_scenario(), t, method="numerical")
     scale = max(v["nu_rad_s"])
-    # MODEL.md: agreement near 1e-9 relative to max nu is expected; we see ~1e-15.
-    assert np.max(np.abs(sol.nu_rad_s - v["nu_rad_s"])) < 1e-9 * scale
-    assert np.max(np.abs(sol.omega_platform_rad_s - xyz(v["omega_platform_rad_s"]))) < 1e-9 * scale
+    # MODEL.md expects agreement near 1e-9 of max nu; measured: 4e-16 (1e3 s) and 3e-15 (1e4 s)
+    # for the rates, 2e-15 and 3e-13 of max |phi| for the angles. Both solvers run DOP853 at
+    # rtol 1e-12: the rates depend on the attitude only through |phi| ~ 1e-2, so their error
+    # stays far below 1e-13; the angles' relative error accumulates up to about rtol (1e-12).
+    assert np.max(np.abs(sol.nu_rad_s - v["nu_rad_s"])) < 1e-13 * scale
+    assert np.max(np.abs(sol.omega_platform_rad_s - xyz(v["omega_platform_rad_s"]))) < 1e-13 * scale
     angles = xyz(v["drift_angle_rad"])
-    assert np.max(np.abs(sol.drift_angle_rad - angles)) < 1e-9 * np.max(np.abs(angles))
+    assert np.max(np.abs(sol.drift_angle_rad - angles)) < 2e-12 * np.max(np.abs(angles))
     assert sol.gravity_m_s2 == pytest.approx(v["gravity_m_s2_used"], rel=1e-15)
 
 
