@@ -1,4 +1,7 @@
-"""``python -m app``: serve ``app.main:app`` with host, port, workers, log level from settings.
+"""``python -m app``: serve ``app.main:app`` with host, port, workers, log level from settings,
+and the connection bounds (head and keep-alive timeouts, head size, connection cap) through
+``app.protocol.GuardedHttpToolsProtocol``. Plain ``uvicorn app.main:app`` lacks those bounds
+(the body deadline and the 501 are the app's own, so they hold either way).
 
 With several workers, Prometheus metrics need a directory shared by them
 (``PROMETHEUS_MULTIPROC_DIR``); if none is given, a fresh one is made for this run and removed
@@ -7,6 +10,7 @@ at exit.
 
 from __future__ import annotations
 
+import functools
 import os
 import shutil
 import signal
@@ -17,6 +21,7 @@ from types import FrameType
 import uvicorn
 
 from app.logs import logging_config
+from app.protocol import ConnectionLimits, GuardedHttpToolsProtocol
 from app.settings import Settings
 
 # Read by prometheus_client when it is first imported, in each worker: so set before they start
@@ -47,6 +52,16 @@ def main() -> None:
             log_config=logging_config(settings),
             access_log=False,
             timeout_graceful_shutdown=int(settings.graceful_shutdown_s + 0.999),
+            http=functools.partial(  # type: ignore[arg-type]
+                GuardedHttpToolsProtocol,
+                limits=ConnectionLimits(
+                    header_timeout_s=settings.header_timeout_s,
+                    max_header_bytes=settings.max_header_bytes,
+                    max_connections=settings.max_connections,
+                ),
+            ),
+            timeout_keep_alive=settings.keepalive_timeout_s,  # type: ignore[arg-type]
+            h11_max_incomplete_event_size=settings.max_header_bytes,  # if h11 is chosen instead
         )
     finally:
         if made_dir is not None:
