@@ -125,7 +125,7 @@ class Settings(BaseSettings):
         description="estimated CPU seconds of costlier computations waiting; more: 503 overloaded",
     )
     local_compute_s: float = Field(
-        0.02,
+        0.01,
         ge=0.0,
         description="small requests estimated under this many CPU seconds are computed in a "
         "thread of the server (no round trip to a worker); 0: never",

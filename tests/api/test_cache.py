@@ -12,8 +12,8 @@ import httpx
 import pytest
 
 from app.cache import LruByteCache, SingleFlight
-from app.metrics import COMPUTE_DURATION
 from app.main import create_app
+from app.metrics import COMPUTE_DURATION
 from app.settings import Settings
 from tests.api.conftest import serving
 

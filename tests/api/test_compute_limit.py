@@ -50,7 +50,7 @@ async def test_a_queued_job_has_its_full_limit_once_it_starts() -> None:
         await asyncio.sleep(0.05)
         # Waits ~0.6 s behind the first, then runs 0.4 s: within its 0.8 s limit.
         second = asyncio.ensure_future(pool.run(compute.sleep, 0.4, timeout_s=0.8))
-        assert await asyncio.gather(first, second) == [0.6, 0.4]
+        assert list(await asyncio.gather(first, second)) == [0.6, 0.4]
     finally:
         pool.close()
 
