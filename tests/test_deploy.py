@@ -1,11 +1,13 @@
 """The lab deployment files: compose.yaml's structure, nginx.conf agreeing with the settings.
 
 There is no container engine here, so compose.yaml is checked as data; nginx.conf is also
-checked by ``nginx -t`` when nginx is installed (with the replicas' names pointed at loopback).
+checked by ``nginx -t`` (with the replicas' names pointed at loopback). Without nginx that test
+skips, except in CI (``CI`` set), where it fails: ``scripts/ensure-nginx.sh`` installs nginx.
 """
 
 from __future__ import annotations
 
+import os
 import re
 import shutil
 import subprocess
@@ -81,8 +83,11 @@ def test_nginx_agrees_with_the_settings(compose: dict[str, Any]) -> None:
     assert listen == "8080"
 
 
-@pytest.mark.skipif(shutil.which("nginx") is None, reason="nginx is not installed")
 def test_nginx_accepts_the_config(tmp_path: Path) -> None:
+    if shutil.which("nginx") is None:
+        if os.environ.get("CI"):
+            pytest.fail("nginx is not installed (in CI: run scripts/ensure-nginx.sh)")
+        pytest.skip("nginx is not installed")
     text = NGINX_CONF.read_text()
     for name in REPLICAS:
         text = text.replace(f"{name}:8000", "127.0.0.1:8000")

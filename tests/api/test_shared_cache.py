@@ -105,6 +105,8 @@ async def prefix() -> AsyncIterator[str]:
     """A key prefix of this test's own; its keys are deleted afterwards."""
     name = f"gyrodrift-test:{uuid.uuid4().hex}:"
     yield name
+    if not _REDIS_UP:
+        return  # nothing was written (tests that need Redis did not run)
     client = aioredis.Redis.from_url(REDIS_URL)
     try:
         keys = [k async for k in client.scan_iter(match=f"{name}*")]
@@ -232,7 +234,7 @@ async def test_an_id_that_cannot_be_a_key_is_not_looked_up(api: httpx.AsyncClien
 
 
 def _lookups(result: str) -> float:
-    return CACHE_LOOKUPS.labels("redis", result)._value.get()  # type: ignore[attr-defined, no-any-return]
+    return CACHE_LOOKUPS.labels("redis", result)._value.get()  # type: ignore[no-any-return]
 
 
 KEY = "ab" * 32
