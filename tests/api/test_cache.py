@@ -11,7 +11,7 @@ from typing import Any
 import httpx
 import pytest
 
-from app.cache import LruByteCache, SingleFlight
+from app.cache import LruByteCache, SingleFlight, TieredCache
 from app.main import create_app
 from app.metrics import COMPUTE_DURATION
 from app.settings import Settings
@@ -206,6 +206,14 @@ async def test_no_single_entry_takes_more_than_an_eighth_of_the_lru() -> None:
     assert all([await cache.get(f"k{k}") is not None for k in range(8)])
     assert LruByteCache(800, max_entry_bytes=500).max_entry_bytes == 500
     assert LruByteCache(800, max_entry_bytes=5000).max_entry_bytes == 800  # never above the bound
+
+
+async def test_tiered_put_says_whether_any_layer_stored() -> None:
+    tiered = TieredCache(LruByteCache(800))
+    assert tiered.would_store(100) and not tiered.would_store(101)
+    assert await tiered.put("a", bytes(100)) is True
+    assert await tiered.put("b", bytes(101)) is False
+    assert (await tiered.lookup("a")) is not None and (await tiered.lookup("b")) is None
 
 
 async def test_a_result_too_large_to_cache_is_served_uncached_and_evicts_nothing(

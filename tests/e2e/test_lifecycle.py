@@ -50,8 +50,11 @@ def test_sigterm_lets_the_running_request_finish_then_exits_0() -> None:
         sender = threading.Thread(target=post)
         sender.start()
         deadline = time.monotonic() + 10
-        while _in_flight(server.base_url) < 2 and time.monotonic() < deadline:  # it + this probe
-            time.sleep(0.05)
+        in_flight = 0.0
+        while (in_flight := _in_flight(server.base_url)) < 2 and time.monotonic() < deadline:
+            time.sleep(0.05)  # 2: the slow request and this probe
+        assert in_flight >= 2, "the slow request was not in flight before the signal"
+        assert not answers, answers  # and not answered yet
         signalled = time.monotonic()
         server.process.send_signal(signal.SIGTERM)
         sender.join(timeout=60)
