@@ -66,8 +66,8 @@ MAX_NODES = 12_000_000
 """Budget of nodes over the horizon (windows times nodes per window, restarts included): about
 ten seconds of sweeps here. Beyond it the solver raises :class:`WorkLimitError`."""
 
-GROUP_NODES = 1 << 16
-"""At most this many nodes are iterated together (working memory about 30 MB)."""
+GROUP_NODES = 1 << 14
+"""At most this many nodes are iterated together (working arrays of 400 KB, near the cache)."""
 
 MAX_GROUP_TURN = 1.0
 """Largest estimated contraction exponent ``integral of L dt`` of a group: Picard's error
@@ -89,7 +89,7 @@ relative to the largest drift rate of its group."""
 PHASE_PER_WINDOW = 1.0
 """Largest phase (rad) of the integrand's content across one window (``omega_s h``)."""
 
-MIN_NODES = 4
+MIN_NODES = 5
 MAX_NODES_PER_WINDOW = 32
 
 
@@ -101,7 +101,7 @@ class _Basis:
     x: FloatArray
     integrate: FloatArray  # (n, n): node values of the integral from -1 of the interpolant
     int_coef: FloatArray  # (n + 1, n): Chebyshev coefficients of that integral
-    tail: FloatArray  # (2, n): the two highest Chebyshev coefficients of the interpolant
+    tail: FloatArray  # (4, n): the four highest Chebyshev coefficients of the interpolant
 
 
 @lru_cache(maxsize=64)
@@ -125,7 +125,7 @@ def _basis(n: int) -> _Basis:
     int_coef = int_c @ vinv
     integrate = cheb.chebvander(x, n) @ int_coef
     integrate[0] = 0.0
-    return _Basis(n, x, integrate, int_coef, vinv[-2:].copy())
+    return _Basis(n, x, integrate, int_coef, vinv[-4:].copy())
 
 
 def _quat_from_rotvec(phi: FloatArray) -> FloatArray:
@@ -135,18 +135,97 @@ def _quat_from_rotvec(phi: FloatArray) -> FloatArray:
     return np.concatenate([np.cos(0.5 * th)[:, None], half[:, None] * phi], axis=1)
 
 
-def _bortz(phi: FloatArray, omega: FloatArray) -> FloatArray:
-    """``phi' = omega + phi x omega / 2 + c(|phi|) phi x (phi x omega)`` (Bortz)."""
-    th2 = np.einsum("ij,ij->i", phi, phi)
+def _cross_rows(a: FloatArray, b: FloatArray) -> FloatArray:
+    """Cross product of component-major (3, m) arrays."""
+    out = np.empty_like(b)
+    np.subtract(a[1] * b[2], a[2] * b[1], out=out[0])
+    np.subtract(a[2] * b[0], a[0] * b[2], out=out[1])
+    np.subtract(a[0] * b[1], a[1] * b[0], out=out[2])
+    return out
+
+
+_SERIES_MAX_ANGLE = 0.1
+"""Below this rotation angle (rad) the Rodrigues and Bortz coefficients come from their
+series (truncation below 1e-17), above it from the closed forms."""
+
+
+def _rotation_coefficients(
+    th2: FloatArray,
+) -> tuple[FloatArray | float, FloatArray | float, FloatArray | float]:
+    """``sin(t)/t``, ``(1 - cos t)/t^2`` and the Bortz ``(1 - (t/2) cot(t/2))/t^2`` at
+    ``t^2 = th2``, without cancellation at small angles.
+
+    Below :data:`_SERIES_MAX_ANGLE` the series are cut where the next term is below 1e-17 of
+    the first (a single constant each for the tiny angles of a short group).
+    """
+    x_max = float(th2.max()) if th2.size else 0.0
+    if x_max <= _SERIES_MAX_ANGLE**2:
+        x = th2
+        if x_max <= 1e-17:
+            return 1.0, 0.5, 1.0 / 12.0
+        if x_max <= 1e-8:
+            return 1.0 - x / 6.0, 0.5 - x / 24.0, 1.0 / 12.0 + x / 720.0
+        sa = 1.0 - x / 6.0 * (1.0 - x / 20.0 * (1.0 - x / 42.0 * (1.0 - x / 72.0)))
+        sb = 0.5 * (1.0 - x / 12.0 * (1.0 - x / 30.0 * (1.0 - x / 56.0 * (1.0 - x / 90.0))))
+        sc = 1.0 / 12.0 + x * (1.0 / 720.0 + x * (1.0 / 30240.0 + x / 1209600.0))
+        return sa, sb, sc
     th = np.sqrt(th2)
-    small = th < 0.1
-    c = np.empty_like(th)
-    x2 = th2[small]
-    c[small] = 1.0 / 12.0 + x2 * (1.0 / 720.0 + x2 * (1.0 / 30240.0 + x2 / 1209600.0))
-    big = th[~small]
-    c[~small] = (1.0 - 0.5 * big / np.tan(0.5 * big)) / big**2
-    pxw = cross(phi, omega)
-    return np.asarray(omega + 0.5 * pxw + c[:, None] * cross(phi, pxw))
+    small = th < _SERIES_MAX_ANGLE
+    big = np.where(small, 1.0, th)
+    x = np.where(small, th2, 0.0)
+    sa = np.where(
+        small,
+        1.0 - x / 6.0 * (1.0 - x / 20.0 * (1.0 - x / 42.0 * (1.0 - x / 72.0))),
+        np.sin(big) / big,
+    )
+    sb = np.where(
+        small,
+        0.5 * (1.0 - x / 12.0 * (1.0 - x / 30.0 * (1.0 - x / 56.0 * (1.0 - x / 90.0)))),
+        2.0 * (np.sin(0.5 * big) / big) ** 2,
+    )
+    sc = np.where(
+        small,
+        1.0 / 12.0 + x * (1.0 / 720.0 + x * (1.0 / 30240.0 + x / 1209600.0)),
+        (1.0 - 0.5 * big / np.tan(0.5 * big)) / big**2,
+    )
+    return sa, sb, sc
+
+
+class _RowPolynomial:
+    """The drift polynomial on component-major (3, m) specific forces, as one matrix product
+    of its monomials (the bias term added apart)."""
+
+    def __init__(self, problem: Problem) -> None:
+        powers = problem.polynomial.powers
+        coefs = problem.polynomial.coefficients
+        const = np.all(powers == 0, axis=1)
+        self.bias = coefs[const].sum(axis=0)[:, None]
+        self.powers = powers[~const]
+        self.coefs_t = np.ascontiguousarray(coefs[~const].T)  # (3, k)
+        self.max_power = [int(self.powers[:, j].max()) if self.powers.size else 0 for j in range(3)]
+
+    def __call__(self, f: FloatArray) -> FloatArray:
+        m = f.shape[1]
+        if self.powers.shape[0] == 0:
+            return np.broadcast_to(self.bias, (3, m)).copy()
+        tables: list[list[FloatArray]] = []
+        for j in range(3):
+            row = [f[j]]
+            for _ in range(2, self.max_power[j] + 1):
+                row.append(row[-1] * f[j])
+            tables.append(row)
+        mono = np.empty((self.powers.shape[0], m))
+        for k, pw in enumerate(self.powers):
+            factors = [tables[j][pw[j] - 1] for j in range(3) if pw[j] > 0]
+            if len(factors) == 1:
+                mono[k] = factors[0]
+            else:
+                np.multiply(factors[0], factors[1], out=mono[k])
+                for extra in factors[2:]:
+                    mono[k] *= extra
+        out = self.coefs_t @ mono
+        out += self.bias
+        return np.asarray(out)
 
 
 def _degree(problem: Problem) -> int:
@@ -220,7 +299,7 @@ def _plan(problem: Problem, t_end: float) -> _Plan:
     p = _degree(problem) * k_hist
     x = 0.5 * omega_s * float(np.max(np.diff(edges))) if edges.size > 1 else 0.0
     m = 2
-    while m < MAX_NODES_PER_WINDOW and (0.5 * x) ** m / math.factorial(m) > 1e-16:
+    while m < MAX_NODES_PER_WINDOW and (0.5 * x) ** m / math.factorial(m) > 1e-14:
         m += 1
     n = int(min(max(p + m, MIN_NODES), MAX_NODES_PER_WINDOW))
     return _Plan(edges, n, rate_l, nu_max)
@@ -228,35 +307,35 @@ def _plan(problem: Problem, t_end: float) -> _Plan:
 
 def _force_at_nodes(problem: Problem, a: FloatArray, bnd: FloatArray, t: FloatArray) -> FloatArray:
     """``b`` at the nodes ``t`` (w, n) of windows ``[a, bnd]``, each window inside one piece
-    of the history (a step history held at its value at the window start). Shape (w, n, 3)."""
+    of the history (a step history held at its value at the window start).
+
+    Returns component-major ``(3, w * n)``.
+    """
     hist = problem.history
     parts = problem.n_parts
-    angle = problem.rate_rad_s * t
-    cos, sin = np.cos(angle)[..., None], np.sin(angle)[..., None]
+    angle = (problem.rate_rad_s * t).ravel()
+    cos, sin = np.cos(angle), np.sin(angle)
     if hist.kind == "static":
-        u = parts @ hist.values[0]
-        return np.asarray(u[0] + cos * u[1] + sin * u[2])
+        u = parts @ hist.values[0]  # (3 parts, 3)
+        return np.asarray(u[0][:, None] + cos * u[1][:, None] + sin * u[2][:, None])
     knots = hist.t_s
+    n = t.shape[1]
     if hist.kind == "previous":
         idx = np.clip(np.searchsorted(knots, a, side="right") - 1, 0, knots.size - 1)
-        acc = hist.values[idx]  # (w, 3)
-        return np.asarray(
-            (acc @ parts[0].T)[:, None]
-            + cos * (acc @ parts[1].T)[:, None]
-            + sin * (acc @ parts[2].T)[:, None]
-        )
-    mid = 0.5 * (a + bnd)
-    seg = np.clip(np.searchsorted(knots, mid, side="right") - 1, 0, knots.size - 2)
-    d = t - knots[seg][:, None]
-    if hist.kind == "linear":
-        slope = (hist.values[seg + 1] - hist.values[seg]) / (knots[seg + 1] - knots[seg])[:, None]
-        acc3 = hist.values[seg][:, None, :] + d[..., None] * slope[:, None, :]
+        acc = np.repeat(hist.values[idx].T, n, axis=1)  # (3, w * n)
     else:
-        assert hist.spline is not None
-        c = hist.spline.c[:, seg, :]  # (4, w, 3)
-        dd = d[..., None]
-        acc3 = ((c[0][:, None] * dd + c[1][:, None]) * dd + c[2][:, None]) * dd + c[3][:, None]
-    return np.asarray(acc3 @ parts[0].T + cos * (acc3 @ parts[1].T) + sin * (acc3 @ parts[2].T))
+        mid = 0.5 * (a + bnd)
+        seg = np.clip(np.searchsorted(knots, mid, side="right") - 1, 0, knots.size - 2)
+        d = t - knots[seg][:, None]  # (w, n)
+        if hist.kind == "linear":
+            v = hist.values
+            slope = ((v[seg + 1] - v[seg]) / (knots[seg + 1] - knots[seg])[:, None]).T
+            acc = (v[seg].T[:, :, None] + d * slope[:, :, None]).reshape(3, -1)
+        else:
+            assert hist.spline is not None
+            c = np.transpose(hist.spline.c[:, seg, :], (0, 2, 1))[..., None]  # (4, 3, w, 1)
+            acc = (((c[0] * d + c[1]) * d + c[2]) * d + c[3]).reshape(3, -1)
+    return np.asarray(parts[0] @ acc + cos * (parts[1] @ acc) + sin * (parts[2] @ acc))
 
 
 @dataclass
@@ -284,51 +363,83 @@ class _Unresolved(Exception):
         self.windows = windows
 
 
+def _tail_estimate(coef: FloatArray) -> FloatArray:
+    """Size of the first neglected Chebyshev coefficient per window from the last four
+    (geometric decay, even and odd degrees apart), ``coef`` (3, w, 4) -> (w,)."""
+    c = np.abs(coef).max(axis=0)  # (w, 4): degrees n-4 .. n-1
+    tiny = np.finfo(float).tiny
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r = np.maximum(c[:, 3] / np.maximum(c[:, 1], tiny), c[:, 2] / np.maximum(c[:, 0], tiny))
+    return np.asarray(np.maximum(c[:, 2], c[:, 3]) * np.sqrt(np.minimum(r, 1.0)))
+
+
 def _iterate(
-    problem: Problem, edges: FloatArray, q: FloatArray, basis: _Basis, tol: float
+    problem: Problem,
+    poly: _RowPolynomial,
+    edges: FloatArray,
+    q: FloatArray,
+    basis: _Basis,
+    tol: float,
 ) -> _Group:
-    """Picard sweeps of one group of windows from attitude ``q`` (quaternion, (1, 4))."""
+    """Picard sweeps of one group of windows from attitude ``q`` (quaternion, (1, 4)).
+
+    Node arrays are component-major, ``(3, w * n)``, window after window.
+    """
     a, bnd = edges[:-1], edges[1:]
     w, n = a.size, basis.n
     half = 0.5 * (bnd - a)
     t = a[:, None] + (basis.x[None, :] + 1.0) * half[:, None]
     t[:, 0], t[:, -1] = a, bnd
-    b = _force_at_nodes(problem, a, bnd, t).reshape(-1, 3)
+    b = _force_at_nodes(problem, a, bnd, t)
     identity = bool(q[0, 0] == 1.0 and not np.any(q[0, 1:]))
-    bg = b if identity else quat_apply_conj(q, b)
+    bg = b if identity else quat_apply_conj(q, b.T).T.copy()
     phi = np.zeros_like(bg)
-    half3 = half[:, None, None]
+    half_row = half[None, :, None]
+    integrate_t = np.ascontiguousarray(basis.integrate.T)
+    tail_t = np.ascontiguousarray(basis.tail.T)
 
     def integrate(rhs: FloatArray) -> tuple[FloatArray, FloatArray]:
-        loc = (basis.integrate @ rhs.reshape(w, n, 3)) * half3
-        ends = loc[:, -1, :]
-        start = np.cumsum(ends, axis=0) - ends
-        return (loc + start[:, None, :]).reshape(-1, 3), start
+        loc = (rhs.reshape(3 * w, n) @ integrate_t).reshape(3, w, n)
+        loc *= half_row
+        ends = np.ascontiguousarray(loc[:, :, -1])
+        start = np.cumsum(ends, axis=1)
+        start -= ends
+        loc += start[:, :, None]
+        return loc.reshape(3, -1), start
 
     def tail_check(rhs: FloatArray, scale: float) -> None:
-        tails = np.abs(basis.tail @ rhs.reshape(w, n, 3)).max(axis=(1, 2))
+        tails = _tail_estimate(rhs.reshape(3, w, n) @ tail_t)
         bad = np.flatnonzero(tails > RESOLUTION * scale)
         if bad.size:
             raise _Unresolved(bad)
 
     prev = math.inf
     update = math.inf
-    omega = problem.polynomial(bg)
+    omega = poly(bg)
     rhs = omega
     for sweep in range(1, MAX_SWEEPS + 1):
         if sweep > 1:
-            omega = problem.polynomial(quat_apply_conj(_quat_from_rotvec(phi), bg))
-            rhs = _bortz(phi, omega)
+            th2 = phi[0] * phi[0] + phi[1] * phi[1] + phi[2] * phi[2]
+            sa, sb, sc = _rotation_coefficients(th2)
+            pxv = _cross_rows(phi, bg)
+            second = float(th2.max()) > 1e-17  # second-order terms below round-off if not
+            f = bg - sa * pxv
+            if second:
+                f += sb * _cross_rows(phi, pxv)  # f = Rot(phi)^T bg
+            omega = poly(f)
+            pxw = _cross_rows(phi, omega)
+            rhs = omega + 0.5 * pxw
+            if second:
+                rhs += sc * _cross_rows(phi, pxw)  # Bortz
         scale_rate = float(np.max(np.abs(omega))) if omega.size else 0.0
         if sweep == 1:
             tail_check(rhs, scale_rate)
         new, start = integrate(rhs)
-        if not np.all(np.isfinite(new)):
-            raise _NoContraction
-        change = float(np.max(np.abs(new - phi)))
-        scale = float(np.max(np.abs(new)))
+        diff = np.abs(new - phi)
+        change = float(diff.max())
+        scale = float(np.abs(new).max())
         phi = new
-        if scale > MAX_GROUP_ANGLE:
+        if not (math.isfinite(change) and math.isfinite(scale)) or scale > MAX_GROUP_ANGLE:
             raise _NoContraction
         if scale == 0.0 or change <= tol * scale:
             update = change / scale if scale > 0.0 else 0.0
@@ -346,19 +457,18 @@ def _iterate(
     else:
         raise _NoContraction
     tail_check(rhs, scale_rate)
-    r3 = rhs.reshape(w, n, 3)
-    phi_coef = basis.int_coef @ r3  # (w, n + 1, 3)
-    nu = np.sqrt(np.einsum("ij,ij->i", omega, omega)).reshape(w, n)
-    ang_loc = (nu @ basis.integrate.T) * half[:, None]
+    phi_coef = np.transpose(rhs.reshape(3, w, n) @ basis.int_coef.T, (1, 2, 0))  # (w, n+1, 3)
+    nu = np.sqrt(omega[0] * omega[0] + omega[1] * omega[1] + omega[2] * omega[2]).reshape(w, n)
+    ang_loc = (nu @ integrate_t) * half[:, None]
     ang_ends = ang_loc[:, -1]
     ang_start = np.cumsum(ang_ends) - ang_ends
     return _Group(
         edges=edges,
-        phi0=start,
+        phi0=start.T.copy(),
         ang0=ang_start,
         phi_coef=phi_coef,
         ang_coef=nu @ basis.int_coef.T,
-        phi_end=phi[-1].copy(),
+        phi_end=phi[:, -1].copy(),
         ang_end=float(ang_start[-1] + ang_ends[-1]),
         sweeps=sweep,
         update=update,
@@ -476,6 +586,7 @@ def solve_picard(problem: Problem, t_s: FloatArray, *, tol: float = 1e-12) -> Dr
         return out.solution("picard", t_s, problem, stats)
     plan = _plan(problem, t_end)
     basis = _basis(plan.n)
+    poly = _RowPolynomial(problem)
     stats["nodes_per_window"] = float(plan.n)
     if (plan.edges.size - 1) * plan.n > MAX_NODES:
         raise WorkLimitError(
@@ -497,7 +608,7 @@ def solve_picard(problem: Problem, t_s: FloatArray, *, tol: float = 1e-12) -> Dr
                 "t_s", f"the Picard iteration needs more than {MAX_NODES} nodes with restarts"
             )
         try:
-            group = _iterate(problem, edges, q, basis, tol)
+            group = _iterate(problem, poly, edges, q, basis, tol)
         except (_NoContraction, _Unresolved) as err:
             if isinstance(err, _Unresolved):
                 stats["refinements"] += float(err.windows.size)
