@@ -6,9 +6,10 @@ step does is in the jobs (``app.compute``). A POST goes router -> ``PredictionSe
 
 Where the steps run, by size:
 
-- a body up to ``inline_parse_bytes`` is parsed here, on the event loop (about 2 ms at 256 KiB:
-  a hop to a thread would cost more than it hides, as parsing holds the GIL either way); a larger
-  one, from its file, in a worker process;
+- a body up to ``LOOP_PARSE_BYTES`` is parsed here, on the event loop (under 1 ms for a
+  typical request: a hop to a thread would cost more than it hides, as parsing holds the GIL
+  either way); one up to ``inline_parse_bytes`` in a thread (a few ms: the loop keeps its turns
+  at each GIL switch); a larger one, from its file, in a worker process;
 - a request estimated under ``local_compute_s`` with a small body is computed in a thread of this
   process when that thread is free (no round trip to a worker); any other in a worker, admitted
   by its estimated cost (``app.workers.Admission``).
@@ -30,13 +31,16 @@ from app.metrics import ANALYTIC_INTERVALS, COMPUTE_DURATION
 from app.settings import Settings
 from app.workers import WorkPool
 
-__all__ = ["PredictionService", "PredictionResult", "PARSE_S_PER_BYTE"]
+__all__ = ["PredictionService", "PredictionResult", "PARSE_S_PER_BYTE", "LOOP_PARSE_BYTES"]
 
 _KEY = re.compile(r"[0-9a-f]{64}")
 
 PARSE_S_PER_BYTE = 1.0e-8
 """Estimated CPU seconds to parse and validate one byte of body (0.72 s for an 82 MB body of
 1e6 samples, measured on the 2-core lab machine)."""
+
+LOOP_PARSE_BYTES = 64 * 1024
+"""Bodies up to this size are parsed on the event loop itself (about 1-2 ms at 64 KiB)."""
 
 Job = CoreRequest | compute.Prepared
 
@@ -75,7 +79,9 @@ class PredictionService:
     async def _prepare(self, body: ReceivedBody) -> Job:
         if body.path is None:
             assert body.data is not None
-            return compute.prepare(body.data, self.limits)
+            if body.size <= LOOP_PARSE_BYTES:
+                return compute.prepare(body.data, self.limits)
+            return await self.pool.run_in_thread(compute.prepare, body.data, self.limits)
         try:
             return await self.pool.run(
                 compute.prepare_file,

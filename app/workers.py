@@ -239,15 +239,17 @@ class WorkPool:
         return ProcessPool(self.processes, initializer=compute.init_worker, context=context)
 
     async def warm_up(self) -> None:
-        """Start every worker, and run a small prediction in each, before the first request."""
+        """Start every worker, and run a small prediction in each and in this process (whose
+        threads compute small requests), before the first request."""
+        here = anyio.to_thread.run_sync(compute.warm, 0.0)
         if self.processes == 0:
-            await anyio.to_thread.run_sync(compute.warm, 0.0)
+            await here
             return
         assert self._pool is not None
         futures = [
             self._pool.schedule(compute.warm, (_WARM_HOLD_S,)) for _ in range(self.processes)
         ]
-        await asyncio.gather(*(asyncio.wrap_future(f) for f in futures))
+        await asyncio.gather(here, *(asyncio.wrap_future(f) for f in futures))
 
     @property
     def healthy(self) -> bool:
