@@ -100,8 +100,9 @@ class Settings(BaseSettings):
         256 * 1024,
         ge=0,
         description=(
-            "bodies and results up to this size pass in memory (bodies parsed in a thread); "
-            "larger ones pass through spool files and are parsed in a worker process"
+            "bodies and results up to this size pass in memory (bodies parsed in the server: "
+            "up to 64 KiB on the event loop, larger in a thread); larger ones pass through "
+            "temporary files and are parsed in a worker process"
         ),
     )
     compute_timeout_s: float = Field(
