@@ -7,32 +7,59 @@ derivatives at the interval start (the paper takes them from matrices of its ref
 which we do not have). The interval ends where the paper's check ``omega_i / omega_j = const``
 fails at the user's tolerance, evaluated against the true drift rate at the propagated
 attitude; the next interval starts from the attitude turned by the finite angle.
+
+Finding the end (the lean method). The jet of ``omega`` at ``t_k`` gives a Taylor model of the
+miss, ``|omega_true - c nu| / |omega_true| ~ |omega_1perp tau + omega_2perp tau^2 (+ ...)| /
+nu0``, whose root at the tolerance predicts the end. The prediction is then confirmed by the
+true check at the propagated attitude, and, if it misses, bracketed and refined by secant steps
+on ``log miss`` against ``log tau`` (the miss is close to a power of ``tau``). An interval ends
+at a passing check whose miss is within :data:`_END_SLACK` of the tolerance, or at the last
+passing check below a failed one: never past a failed check. Checks are also made at every kink
+of a linear history inside the interval, and, where the interval is long against the pace at
+which the axis can turn (the Taylor model's range), at most :data:`_GAP_TURN_RAD` / pace apart.
+With an explicit ``check_step_s`` the checks are instead a grid of that spacing (scanned in
+bounded batches), refined at the first failure.
+
+The per-interval algebra (the jet, the checks, the attitude update) runs on plain Python
+floats: for 3-vectors a numpy call costs more than its arithmetic. Sampling the output grid is
+vectorized, one interval's points at a time.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
 
 from core.errors import InputError, WorkLimitError
-from core.liouville import liouville_branch, liouville_nu_theta, liouville_singularity
+from core.liouville import (
+    liouville_branch_scalar,
+    liouville_nu_theta,
+    liouville_nu_theta_scalar,
+    liouville_singularity,
+)
 from core.model import OutputSeries, Problem, chunks, rotate_by_transpose
+from core.polynomial import PlainPolynomial
 from core.quaternion import cross, quat_apply, quat_from_axis_angle, quat_mul, quat_rotvec
 from core.types import DriftSolution, Interval, Representation
 
-__all__ = ["solve_analytic"]
+__all__ = ["solve_analytic", "MAX_INTERVALS", "MAX_CHECKS_EVALUATED"]
 
 FloatArray = NDArray[np.float64]
+Vec = tuple[float, float, float]
 
-_REFINE_POINTS = 16  # sub-points per refinement pass of an interval end
+_REFINE_POINTS = 16  # scanning mode: sub-points per refinement pass of an interval end
 _REFINE_PASSES = 1  # then linear interpolation of the miss in a check_step / 16 bracket
 _SINGULARITY_MARGIN = 0.5  # an interval ends by half the time to a blow-up at the latest
-_CHECK_FRACTION = 0.25  # check spacing <= this * tolerance / (rate at which the axis can turn)
+_CHECK_FRACTION = 0.25  # scanning mode: check spacing <= this * tolerance / pace
 _MAX_BATCH = 4096  # checks evaluated at once: bounds the working memory of a check batch
+_END_SLACK = 0.03  # lean mode: an interval ends at a passing check with miss >= (1 - this) tol
+_MAX_PROBES = 24  # lean mode: checks per interval before it ends at its last passing one
+_GROWTH = 8.0  # lean mode: a probe reaches at most this factor past the last passing one
+_GAP_TURN_RAD = 0.1  # lean mode: passing checks at most this / pace apart
 MAX_INTERVALS = 50_000
 """Work budget of one analytic run: more raises WorkLimitError."""
 MAX_CHECKS_EVALUATED = 5_000_000
@@ -61,6 +88,12 @@ class _Law:
             return self.elliptic.nu_theta(tau)  # type: ignore[attr-defined,no-any-return]
         return liouville_nu_theta(self.nu0, self.alpha, self.c0, tau)
 
+    def nu_theta_at(self, tau: float) -> tuple[float, float]:
+        if self.elliptic is not None:
+            nu, theta = self.elliptic.nu_theta(np.array([tau]))  # type: ignore[attr-defined]
+            return float(nu[0]), float(theta[0])
+        return liouville_nu_theta_scalar(self.nu0, self.alpha, self.c0, tau)
+
     @property
     def tau_singular(self) -> float:
         if self.elliptic is not None:
@@ -68,47 +101,149 @@ class _Law:
         return liouville_singularity(self.nu0, self.alpha, self.c0)
 
 
-def _local_law(
-    problem: Problem, t_k: float, parts: FloatArray, representation: Representation
-) -> tuple[_Law, FloatArray]:
-    """Axis and law matched to the true model's derivatives at ``t_k`` (MODEL.md 4.1-4.5)."""
-    order = 2 if representation == "liouville" else 3
-    with np.errstate(over="ignore", invalid="ignore"):
-        jet = problem.omega_jet(t_k, parts, order)
-        nu0 = float(np.linalg.norm(jet[0]))
-    if not math.isfinite(nu0):
-        raise InputError("drift", f"the drift rate overflows at t = {t_k:g} s (nu0 = {nu0:g})")
-    if nu0 == 0.0:
-        return _Law(0.0, 0.0, 0.0), np.zeros(3)
-    c = jet[0] / nu0
-    # Where a derivative overflows (a linear history's segment 1e-300 s long has a slope near
-    # 1e304), drop the orders from it on: the law is then of lower order, and the checks at
-    # the propagated attitude still end the interval where it misses.
-    for top in range(order, -1, -1):
-        law = _law_from_jet(jet, top, nu0, c, representation)
-        if law is not None:
-            return law, c
-    raise AssertionError("unreachable: the order-0 law is always finite")
+# --------------------------------------------------------------------------------------------
+# Plain-float 3-vector algebra
+# --------------------------------------------------------------------------------------------
+
+
+def _dot(a: Vec, b: Vec) -> float:
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def _cross(a: Vec, b: Vec) -> Vec:
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+def _axpy(s: float, x: Vec, y: Vec) -> Vec:
+    return (s * x[0] + y[0], s * x[1] + y[1], s * x[2] + y[2])
+
+
+def _mat_t_vec(m: tuple[float, ...], v: Vec) -> Vec:
+    """``M^T v`` for a row-major 3x3 ``m`` (9 floats)."""
+    return (
+        m[0] * v[0] + m[3] * v[1] + m[6] * v[2],
+        m[1] * v[0] + m[4] * v[1] + m[7] * v[2],
+        m[2] * v[0] + m[5] * v[1] + m[8] * v[2],
+    )
+
+
+def _mat_skew(m: tuple[float, ...], w: Vec) -> tuple[float, ...]:
+    """``M [w x]`` for a row-major 3x3 ``m``: row ``r`` of ``M`` becomes ``r x w``."""
+    out: list[float] = []
+    for i in (0, 3, 6):
+        r = (m[i], m[i + 1], m[i + 2])
+        out.extend(_cross(r, w))
+    return tuple(out)
+
+
+def _skew(w: Vec) -> tuple[float, ...]:
+    return (0.0, -w[2], w[1], w[2], 0.0, -w[0], -w[1], w[0], 0.0)
+
+
+def _dcm_plain(q: tuple[float, float, float, float]) -> tuple[float, ...]:
+    w, x, y, z = q
+    return (
+        1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y),
+        2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x),
+        2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y),
+    )  # fmt: skip
+
+
+def _dcm(q: FloatArray) -> FloatArray:
+    return np.array(_dcm_plain((float(q[0]), float(q[1]), float(q[2]), float(q[3])))).reshape(3, 3)
+
+
+# --------------------------------------------------------------------------------------------
+# The local law: jet of the true model at t_k, matched coefficients
+# --------------------------------------------------------------------------------------------
+
+
+class _Model:
+    """What every interval of one run shares, in plain floats."""
+
+    def __init__(self, problem: Problem) -> None:
+        self.problem = problem
+        self.poly: PlainPolynomial = problem.polynomial.plain()
+        self.series = self.poly.series_state(3)
+        self.rate = float(problem.rate_rad_s)
+        self.static = problem.history.kind == "static"
+        # Static: b(t) = v0 + cos(rate t) v1 + sin(rate t) v2 in initial platform axes, and
+        # e_k^T b(t) from the same three vectors turned by e_k^T.
+        acc = problem.history.values[0] if self.static else np.zeros(3)
+        v = problem.n_parts @ acc
+        self.v: tuple[Vec, Vec, Vec] = tuple(  # type: ignore[assignment]
+            (float(r[0]), float(r[1]), float(r[2])) for r in v
+        )
+
+    def frame(self, e: tuple[float, ...]) -> tuple[Vec, Vec, Vec]:
+        """``e^T v_i``: the static history's three vectors seen from a drifted platform."""
+        return (_mat_t_vec(e, self.v[0]), _mat_t_vec(e, self.v[1]), _mat_t_vec(e, self.v[2]))
+
+    def b_taylor(
+        self, t: float, order: int, u: tuple[Vec, Vec, Vec], parts: FloatArray | None
+    ) -> list[Vec]:
+        """Right-sided Taylor coefficients of ``e_k^T b`` at ``t``, ``order + 1`` vectors."""
+        if not self.static:
+            assert parts is not None
+            bk = self.problem.b_taylor(t, order, parts).tolist()
+            return [(r[0], r[1], r[2]) for r in bk]
+        a = self.rate * t
+        ca, sa = math.cos(a), math.sin(a)
+        out = [_axpy(sa, u[2], _axpy(ca, u[1], u[0]))]
+        scale = 1.0
+        for m in range(1, order + 1):
+            scale *= self.rate / m
+            phase = a + 0.5 * math.pi * m
+            cp, sp = scale * math.cos(phase), scale * math.sin(phase)
+            out.append(_axpy(sp, u[2], (cp * u[1][0], cp * u[1][1], cp * u[1][2])))
+        return out
+
+    def omega_jet(self, bk: list[Vec], order: int) -> list[Vec]:
+        """Taylor coefficients of the true drift rate from those of ``e_k^T b`` (as
+        :meth:`core.model.Problem.omega_jet`, in plain floats)."""
+        turns: list[tuple[float, ...]] = []  # R_1 .. R_n, R = e_k^T E
+        series = self.series.start()
+        omega: list[Vec] = []
+        for n in range(order + 1):
+            f = bk[n]
+            for m in range(1, n + 1):
+                rt = _mat_t_vec(turns[m - 1], bk[n - m])
+                f = (f[0] + rt[0], f[1] + rt[1], f[2] + rt[2])
+            omega.append(series.push(f[0], f[1], f[2]))
+            if n < order:
+                acc = list(_skew(omega[n]))
+                for m in range(1, n + 1):
+                    term = _mat_skew(turns[m - 1], omega[n - m])
+                    for i in range(9):
+                        acc[i] += term[i]
+                turns.append(tuple(x / (n + 1) for x in acc))
+        return omega
 
 
 def _law_from_jet(
-    jet: FloatArray, top: int, nu0: float, c: FloatArray, representation: Representation
+    jet: list[Vec], top: int, nu0: float, c: Vec, representation: Representation
 ) -> _Law | None:
     """The law from the jet's orders ``0..top`` (higher ones taken as 0); None if it overflows."""
-    with np.errstate(over="ignore", invalid="ignore"):
-        d1 = float(c @ jet[1]) if top >= 1 else 0.0
-        turn_rate = float(np.linalg.norm(jet[1] - d1 * c)) / nu0 if top >= 1 else 0.0
-        d2 = 2.0 * float(c @ jet[2]) if top >= 2 else 0.0
+    try:
+        d1 = _dot(c, jet[1]) if top >= 1 else 0.0
+        if top >= 1:
+            perp = _axpy(-d1, c, jet[1])
+            turn_rate = math.sqrt(_dot(perp, perp)) / nu0
+        else:
+            turn_rate = 0.0
+        d2 = 2.0 * _dot(c, jet[2]) if top >= 2 else 0.0
         y1 = d1 / nu0
         c0 = (d2 * nu0 - d1 * d1) / nu0**3
         q = 0.25 * y1 * y1 - 0.5 * c0 * nu0
+    except OverflowError:
+        return None
     if not all(math.isfinite(v) for v in (turn_rate, y1, c0, q)):
         return None
     law = _Law(nu0, 0.5 * y1, c0, turn_rate=turn_rate)
     if top == 3:
         from core.elliptic import identify_coefficients, solve_elliptic
 
-        d3 = 6.0 * float(c @ jet[3])
+        d3 = 6.0 * _dot(c, jet[3])
         if not math.isfinite(d3):
             return None
         rhp = identify_coefficients(nu0, d1, d2, d3)
@@ -122,15 +257,97 @@ def _law_from_jet(
     return law
 
 
-def _dcm(q: FloatArray) -> FloatArray:
-    w, x, y, z = q
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )
+def _law_and_axis(jet: list[Vec], t_k: float, representation: Representation) -> tuple[_Law, Vec]:
+    """Axis and law matched to the jet of the true model at ``t_k`` (MODEL.md 4.1-4.5)."""
+    w0 = jet[0]
+    nu0 = math.sqrt(_dot(w0, w0)) if all(map(math.isfinite, w0)) else math.inf
+    if not math.isfinite(nu0):
+        raise InputError("drift", f"the drift rate overflows at t = {t_k:g} s (nu0 = {nu0:g})")
+    if nu0 == 0.0:
+        return _Law(0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
+    c = (w0[0] / nu0, w0[1] / nu0, w0[2] / nu0)
+    # Where a derivative overflows (a linear history's segment 1e-300 s long has a slope near
+    # 1e304), drop the orders from it on: the law is then of lower order, and the checks at
+    # the propagated attitude still end the interval where it misses.
+    for top in range(len(jet) - 1, -1, -1):
+        if all(math.isfinite(x) for v in jet[: top + 1] for x in v):
+            law = _law_from_jet(jet, top, nu0, c, representation)
+            if law is not None:
+                return law, c
+    raise AssertionError("unreachable: the order-0 law is always finite")
+
+
+def _local_law(
+    problem: Problem, t_k: float, parts: FloatArray, representation: Representation
+) -> tuple[_Law, FloatArray]:
+    """:func:`_law_and_axis` from a numpy ``parts`` (for tests and callers outside the loop)."""
+    order = 2 if representation == "liouville" else 3
+    with np.errstate(over="ignore", invalid="ignore"):
+        jet = problem.omega_jet(t_k, parts, order).tolist()
+    law, c = _law_and_axis([(r[0], r[1], r[2]) for r in jet], t_k, representation)
+    return law, np.array(c)
+
+
+# --------------------------------------------------------------------------------------------
+# The check, point by point (plain floats) and on a grid (numpy)
+# --------------------------------------------------------------------------------------------
+
+
+class _PointCheck:
+    """``miss(t) = |omega_true - c nu| / |omega_true|`` at one time, in plain floats.
+
+    ``omega_true`` is the true drift rate at the attitude the approximation has propagated to:
+    the platform sees ``Rot(c, theta)^T e_k^T b(t)``.
+    """
+
+    def __init__(
+        self,
+        model: _Model,
+        t_k: float,
+        u: tuple[Vec, Vec, Vec],
+        parts: FloatArray | None,
+        axis: Vec,
+        law: _Law,
+        problem: Problem,
+    ) -> None:
+        self.model = model
+        self.t_k = t_k
+        self.u = u
+        self.parts = parts
+        self.axis = axis
+        self.law = law
+        self.problem = problem
+
+    def __call__(self, t: float) -> float:
+        nu, theta = self.law.nu_theta_at(t - self.t_k)
+        c = self.axis
+        if self.model.static:
+            a = self.model.rate * t
+            u = self.u
+            b = _axpy(math.sin(a), u[2], _axpy(math.cos(a), u[1], u[0]))
+        else:
+            row = self.problem.b(np.array([t]), self.parts)[0].tolist()
+            b = (row[0], row[1], row[2])
+        if not (math.isfinite(nu) and math.isfinite(theta)):
+            return math.inf
+        ct, st = math.cos(theta), math.sin(theta)
+        vers = 2.0 * math.sin(0.5 * theta) ** 2
+        cb = _cross(c, b)
+        along = vers * _dot(b, c)
+        f = (
+            ct * b[0] - st * cb[0] + along * c[0],
+            ct * b[1] - st * cb[1] + along * c[1],
+            ct * b[2] - st * cb[2] + along * c[2],
+        )
+        w = self.model.poly.value(f[0], f[1], f[2])
+        d = (w[0] - nu * c[0], w[1] - nu * c[1], w[2] - nu * c[2])
+        dd = _dot(d, d)
+        if dd == 0.0:
+            return 0.0
+        ww = _dot(w, w)
+        if not (ww > 0.0 and math.isfinite(dd) and math.isfinite(ww)):
+            return math.inf
+        return math.sqrt(dd / ww)
 
 
 class _Check:
@@ -271,6 +488,154 @@ def _end_of_interval(
     return t_end
 
 
+# --------------------------------------------------------------------------------------------
+# Lean end finding: a Taylor model of the miss, confirmed by a few checks
+# --------------------------------------------------------------------------------------------
+
+
+def _miss_model(jet: list[Vec], c: Vec, nu0: float) -> tuple[list[Vec], float]:
+    """Perpendicular parts of ``omega_1 .. omega_K`` (the Taylor model of the miss is
+    ``|sum_k perp_k tau^k| / nu0``) and ``nu0``."""
+    perp = []
+    for w in jet[1:]:
+        perp.append(_axpy(-_dot(c, w), c, w))
+    return perp, nu0
+
+
+def _model_miss(perp: list[Vec], nu0: float, tau: float) -> tuple[float, float]:
+    """The model's miss at ``tau`` and its exponent ``d log miss / d log tau``."""
+    v = (0.0, 0.0, 0.0)
+    dv = (0.0, 0.0, 0.0)
+    tk = 1.0
+    for k, p in enumerate(perp, start=1):
+        dv = _axpy(k * tk, p, dv)  # k p tau^(k-1)
+        tk *= tau
+        v = _axpy(tk, p, v)
+    vv = _dot(v, v)
+    if vv == 0.0:
+        return 0.0, 1.0
+    return math.sqrt(vv) / nu0, tau * _dot(v, dv) / vv
+
+
+def _predict_end(perp: list[Vec], nu0: float, tolerance: float) -> tuple[float, float]:
+    """Root of the Taylor model of the miss at the tolerance, and the model's exponent there
+    (``inf`` if the model never reaches it)."""
+    target = tolerance * nu0
+    tau = math.inf
+    for k, p in enumerate(perp, start=1):
+        n = math.sqrt(_dot(p, p))
+        if n > 0.0:
+            tau = (target / n) ** (1.0 / k)
+            break
+    if not math.isfinite(tau):
+        return math.inf, 1.0
+    expo = 1.0
+    for _ in range(6):  # Newton steps on log miss against log tau
+        miss, expo = _model_miss(perp, nu0, tau)
+        if not (miss > 0.0 and expo > 0.25 and math.isfinite(miss)):
+            break
+        step = max(-2.0, min(2.0, math.log(tolerance / miss) / expo))
+        tau *= math.exp(step)
+        if abs(step) < 1e-3:
+            break
+    return tau, max(0.5, min(4.0, expo))
+
+
+def _lean_end(
+    check: Callable[[float], float],
+    t_k: float,
+    t_cap: float,
+    kinks: FloatArray,
+    guess: tuple[float, float],
+    tolerance: float,
+    budget: _Budget,
+    min_len: float,
+    gap: float,
+) -> float | None:
+    """End of the interval by confirmed prediction; ``None`` if it reaches ``t_cap``.
+
+    Returns a time whose check passed (or ``t_k`` if none did), below every failed check.
+    """
+    span = t_cap - t_k
+    kink_tau = (kinks[(kinks > t_k) & (kinks < t_cap)] - t_k).tolist() if kinks.size else []
+    ki = 0
+    lo, m_lo = 0.0, 0.0  # the last passing check (tau, miss)
+    hi, m_hi = math.inf, math.inf  # the first failing one
+    passes = [0.0]
+    tau_p, expo = guess
+    scale = min(tau_p, span) if tau_p > 0.0 else span
+    tau = scale
+    last: tuple[float, float] | None = None  # previous probe, for the secant exponent
+    target = (1.0 - 0.5 * _END_SLACK) * tolerance
+    for _ in range(_MAX_PROBES):
+        # Every kink below the probe is checked first (in order): the law's derivatives stop
+        # being valid there.
+        failed_kink = False
+        while ki < len(kink_tau) and kink_tau[ki] < tau:
+            tk = kink_tau[ki]
+            budget.spend(1)
+            m = check(t_k + tk)
+            if m > tolerance:
+                hi, m_hi, failed_kink = tk, m, True
+                break
+            lo, m_lo = tk, m
+            passes.append(tk)
+            ki += 1
+        if not failed_kink:
+            budget.spend(1)
+            m = check(t_k + tau)
+            if m <= tolerance:
+                lo, m_lo = tau, m
+                passes.append(tau)
+                if tau >= span:
+                    break
+                if m >= (1.0 - _END_SLACK) * tolerance:
+                    break
+            else:
+                hi, m_hi = tau, m
+            if last is not None and 0.0 < m < math.inf and last[1] > 0.0 and last[0] != tau:
+                observed = math.log(m / last[1]) / math.log(tau / last[0])
+                if math.isfinite(observed):
+                    expo = max(0.5, min(4.0, observed))
+            last = (tau, m)
+        # Next probe.
+        if hi < math.inf:
+            if lo == 0.0 and hi <= min_len:
+                break
+            if hi - lo <= 1e-3 * hi or math.nextafter(lo, math.inf) >= hi:
+                break
+            if lo > 0.0 and m_lo > 0.0 and math.isfinite(m_hi) and m_hi > m_lo:
+                frac = math.log(target / m_lo) / math.log(m_hi / m_lo)
+                nxt = lo * (hi / lo) ** frac
+            elif math.isfinite(m_hi) and m_hi > 0.0:
+                nxt = hi * (target / m_hi) ** (1.0 / expo)
+            else:
+                nxt = 0.5 * (lo + hi)
+            width = hi - lo
+            nxt = min(max(nxt, lo + 0.05 * width), hi - 0.05 * width)
+        else:
+            nxt = lo * (target / m_lo) ** (1.0 / expo) if m_lo > 0.0 else _GROWTH * lo
+            nxt = min(nxt, max(_GROWTH * lo, scale), span)
+            nxt = max(nxt, min(1.01 * lo, span))
+        tau = nxt
+    end = lo
+    # Gap filling: where passing checks are far apart against the pace at which the axis can
+    # turn, the Taylor model is out of its range: check in between, end before a failure.
+    if gap < math.inf and end > gap:
+        passes = sorted(p for p in passes if p <= end)
+        for a, b in zip(passes, passes[1:], strict=False):
+            if b - a > gap:
+                n = math.ceil((b - a) / gap)
+                for i in range(1, n):
+                    tau_i = a + (b - a) * i / n
+                    budget.spend(1)
+                    if check(t_k + tau_i) > tolerance:
+                        return t_k + a + (b - a) * (i - 1) / n
+    if end >= span:
+        return None
+    return t_k + end
+
+
 def solve_analytic(
     problem: Problem,
     t_s: FloatArray,
@@ -291,8 +656,9 @@ def solve_analytic(
         Relative miss ``|omega_true - c nu| / |omega_true|`` that ends an interval.
     representation : {"liouville", "elliptic", "auto"}
     check_step_s : float, optional
-        Spacing of the checks (default 1 % of the horizon); knots of a linear history are
-        checked too. A failed check is refined ``_REFINE_PASSES`` times by sub-division.
+        Spacing of a grid of checks (scanned; a failed check is refined by sub-division).
+        Default: no grid, the end is predicted from the local jets and confirmed by checks
+        (module docstring). Knots of a linear history are checked either way.
     max_interval_s : float, optional
         Longest interval (default: no limit).
 
@@ -300,6 +666,13 @@ def solve_analytic(
     -------
     DriftSolution
         ``method = "analytic"`` with the interval table.
+
+    Raises
+    ------
+    InputError
+        Unknown ``representation``; a drift rate that overflows.
+    WorkLimitError
+        More than :data:`MAX_INTERVALS` intervals or :data:`MAX_CHECKS_EVALUATED` checks.
     """
     if representation not in _REPRESENTATIONS:
         raise InputError(
@@ -308,9 +681,9 @@ def solve_analytic(
             f" {', '.join(map(repr, _REPRESENTATIONS))}",
         )
     horizon = float(t_s[-1])
-    default_step = check_step_s if check_step_s else horizon / 100.0
-    if not default_step > 0.0:  # a horizon so short (or 0) that 1 % of it underflows
-        default_step = horizon
+    scan_step = check_step_s if check_step_s else horizon / 100.0
+    if not scan_step > 0.0:  # a horizon so short (or 0) that 1 % of it underflows
+        scan_step = horizon
     # The Earth's turn matters only if the drift depends on the specific force at all.
     earth_pace = problem.rate_rad_s if problem.polynomial.max_power > 0 else 0.0
     max_len = max_interval_s if max_interval_s else math.inf
@@ -319,17 +692,20 @@ def solve_analytic(
     kinks = problem.history.kinks_s
     kinks = kinks[(kinks > 0.0) & (kinks < horizon)]
     stepped = problem.history.kind == "previous"
+    order = 2 if representation == "liouville" else 3
     forced = 0
     budget = _Budget()
+    shared = _Model(problem)
 
     intervals: list[Interval] = []
     laws: list[_Law] = []
-    quats: list[FloatArray] = []
+    quats: list[tuple[float, float, float, float]] = []
     angles0: list[float] = []
 
     t_k = 0.0
-    q_k = np.array([1.0, 0.0, 0.0, 0.0])
+    q_k = (1.0, 0.0, 0.0, 0.0)
     angle_k = 0.0
+    j_next = 0
     while True:
         if len(intervals) >= MAX_INTERVALS:
             raise WorkLimitError(
@@ -338,29 +714,48 @@ def solve_analytic(
         # On a step history the interval cannot cross a jump: hold the value it starts with,
         # so that the check at its end (the jump) sees the left limit.
         local = replace(problem, history=problem.history.frozen_at(t_k)) if stepped else problem
-        parts = local.parts(_dcm(q_k))
-        law, c = _local_law(local, t_k, parts, representation)
-        # Checks every 1 % of the horizon by default, but never coarser than the dynamics
-        # allow: the true axis turns away from c at about |omega'_perp| / nu0 (and gravity
-        # turns in platform axes at the Earth rate).
+        model = _Model(local) if stepped else shared
+        e = _dcm_plain(q_k)
+        u = model.frame(e)
+        parts = None if model.static else local.parts(np.array(e).reshape(3, 3))
+        with np.errstate(over="ignore", invalid="ignore"):
+            jet = model.omega_jet(model.b_taylor(t_k, order, u, parts), order)
+        law, c = _law_and_axis(jet, t_k, representation)
+        # The pace at which the true axis can turn away from c: |omega'_perp| / nu0, and
+        # gravity turning in platform axes at the Earth rate.
         pace = earth_pace + law.turn_rate
-        step = default_step
+        step = scan_step
         if not check_step_s and pace > 0.0:
             step = min(step, _CHECK_FRACTION * max(tolerance, 1e-6) / pace)
         # The shortest step taken where the miss fails at once; at least one ulp of t_k so
         # that the run always moves on.
         min_len = max(step / _REFINE_POINTS**2, math.nextafter(t_k, math.inf) - t_k)
-        caps = [(horizon, "end"), (t_k + max_len, "max_length")]
-        j = int(np.searchsorted(jumps, t_k, side="right"))
-        if j < jumps.size:
-            caps.append((float(jumps[j]), "discontinuity"))
+        t_end, reason = min(horizon, t_k + max_len), "end"
+        if t_k + max_len < horizon:
+            reason = "max_length"
+        while j_next < jumps.size and jumps[j_next] <= t_k:
+            j_next += 1
+        if j_next < jumps.size and float(jumps[j_next]) <= t_end:
+            t_end, reason = float(jumps[j_next]), "discontinuity"
         tau_sing = law.tau_singular
-        if math.isfinite(tau_sing):
-            caps.append((t_k + _SINGULARITY_MARGIN * tau_sing, "singularity"))
-        t_end, reason = min(caps)
+        if math.isfinite(tau_sing) and t_k + _SINGULARITY_MARGIN * tau_sing < t_end:
+            t_end, reason = t_k + _SINGULARITY_MARGIN * tau_sing, "singularity"
         if t_end > t_k:
-            batches = _check_batches(t_k, t_end, step, kinks)
-            found = _end_of_interval(_Check(local, t_k, parts, c, law), batches, tolerance, budget)
+            if check_step_s:
+                found = _end_of_interval(
+                    _Check(local, t_k, _parts_or(local, parts, e), np.array(c), law),
+                    _check_batches(t_k, t_end, step, kinks),
+                    tolerance,
+                    budget,
+                )
+            else:
+                point = _PointCheck(model, t_k, u, parts, c, law, local)
+                if law.nu0 > 0.0:
+                    guess = _predict_end(_miss_model(jet, c, law.nu0)[0], law.nu0, tolerance)
+                else:
+                    guess = (t_end - t_k, 1.0)
+                gap = _GAP_TURN_RAD / pace if pace > 0.0 else math.inf
+                found = _lean_end(point, t_k, t_end, kinks, guess, tolerance, budget, min_len, gap)
             if found is not None and found < t_end:
                 if found - t_k >= min_len:
                     t_end, reason = found, "tolerance"
@@ -370,13 +765,14 @@ def solve_analytic(
                     # count it, since the tolerance is not met on it.
                     t_end, reason = min(t_k + min_len, t_end), "min_length"
                     forced += 1
-        theta = float(law.nu_theta(np.array([t_end - t_k]))[1][0])
-        branch, c1, c2 = liouville_branch(t_k, law.nu0, law.alpha, law.c0)
+        theta = law.nu_theta_at(t_end - t_k)[1]
         elliptic = None
         if law.elliptic is not None:
             branch, c1, c2 = "elliptic", None, None
-            e = law.elliptic
-            elliptic = (float(e.r), float(e.h), float(e.p))  # type: ignore[attr-defined]
+            ell = law.elliptic
+            elliptic = (float(ell.r), float(ell.h), float(ell.p))  # type: ignore[attr-defined]
+        else:
+            branch, c1, c2 = liouville_branch_scalar(t_k, law.nu0, law.alpha, law.c0)
         intervals.append(
             Interval(
                 t_start_s=t_k,
@@ -385,7 +781,7 @@ def solve_analytic(
                 c0=law.c0,
                 c1=c1,
                 c2=c2,
-                axis=c,
+                axis=np.array(c),
                 rotation_angle_rad=theta,
                 nu0_rad_s=law.nu0,
                 end_reason=reason,
@@ -397,15 +793,64 @@ def solve_analytic(
         angles0.append(angle_k)
         if t_end >= horizon and not (reason == "discontinuity" and t_k < horizon):
             break
-        half = 0.5 * theta
-        q_k = quat_mul(q_k, np.concatenate([[math.cos(half)], math.sin(half) * c]))
-        q_k = q_k / math.sqrt(q_k @ q_k)
+        # E_{k+1} = E_k Rot(c, theta): Hamilton product with [cos(theta/2), sin(theta/2) c].
+        ch, sh = math.cos(0.5 * theta), math.sin(0.5 * theta)
+        w1, x1, y1, z1 = q_k
+        x2, y2, z2 = sh * c[0], sh * c[1], sh * c[2]
+        qw = w1 * ch - x1 * x2 - y1 * y2 - z1 * z2
+        qx = w1 * x2 + ch * x1 + y1 * z2 - z1 * y2
+        qy = w1 * y2 + ch * y1 + z1 * x2 - x1 * z2
+        qz = w1 * z2 + ch * z1 + x1 * y2 - y1 * x2
+        norm = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+        q_k = (qw / norm, qx / norm, qy / norm, qz / norm)
         angle_k += theta
         t_k = t_end
 
     sol = _sample(problem, t_s, intervals, laws, quats, angles0)
     sol.stats["intervals_below_tolerance_not_met"] = float(forced)
+    sol.stats["checks"] = float(budget.used)
     return sol
+
+
+def _parts_or(problem: Problem, parts: FloatArray | None, e: tuple[float, ...]) -> FloatArray:
+    return parts if parts is not None else problem.parts(np.array(e).reshape(3, 3))
+
+
+_SAMPLE_BLOCK = 1024  # points of one interval sampled at once (bounds the temporaries)
+_PER_INTERVAL_LIMIT = 64  # intervals with output points, up to which they are sampled one by one
+
+
+def _interval_constants(
+    q_k: tuple[float, float, float, float], c: Vec, c_np0: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Per-interval constants of the sampled series.
+
+    On the interval ``E(tau) = E_k Rot(c, theta)``, whose quaternion is
+    ``cos(theta/2) q_k + sin(theta/2) p_k`` with ``p_k = q_k (0, c)``; and since
+    ``Rot(c, theta) c = c``, the inertial rate is ``nu C_np0 R(q_k) c``: a fixed direction.
+    Returns ``q_k``, ``p_k`` (4,) and that direction (3,).
+    """
+    w, x, y, z = q_k
+    cx, cy, cz = c
+    p_k = [-(x * cx + y * cy + z * cz), w * cx + y * cz - z * cy, w * cy + z * cx - x * cz]
+    p_k.append(w * cz + x * cy - y * cx)
+    e = _dcm_plain(q_k)
+    d = [e[0] * cx + e[1] * cy + e[2] * cz, e[3] * cx + e[4] * cy + e[5] * cz]
+    d.append(e[6] * cx + e[7] * cy + e[8] * cz)
+    return np.array(q_k), np.array(p_k), np.asarray(c_np0 @ np.array(d))
+
+
+def _rotvec_of(w: FloatArray, v: FloatArray) -> FloatArray:
+    """Rotation vectors (n, 3) of quaternions ``(w, v)``, angle in [0, pi] (as
+    :func:`core.quaternion.quat_rotvec`)."""
+    s = np.sqrt(np.einsum("ij,ij->i", v, v))
+    aw = np.abs(w)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        scale = np.where(
+            s > 1e-8, 2.0 * np.arctan2(s, aw) / s, 2.0 / aw * (1.0 - (s / aw) ** 2 / 3.0)
+        )
+    scale = np.copysign(scale, w)
+    return np.asarray(v * scale[:, None])
 
 
 def _sample(
@@ -413,19 +858,65 @@ def _sample(
     t_s: FloatArray,
     intervals: list[Interval],
     laws: list[_Law],
-    quats: list[FloatArray],
+    quats: list[tuple[float, float, float, float]],
     angles0: list[float],
 ) -> DriftSolution:
-    """Evaluate every interval's closed form on the output grid, vectorized across intervals."""
+    """Evaluate every interval's closed form on the output grid.
+
+    The grid is sorted, so each interval's points are one slice: with few intervals holding
+    points, each slice is sampled with its interval's constants (small temporaries, no
+    gathers); with many, chunks of the grid are sampled vectorized across intervals.
+    """
     start = np.array([iv.t_start_s for iv in intervals])
+    bounds = np.searchsorted(t_s, start, side="left")
+    bounds[0] = 0
+    ends = np.append(bounds[1:], t_s.size)
+    busy = np.flatnonzero(ends > bounds)
+    out = OutputSeries(t_s.size)
+    c_np0 = problem.c_np0
+    if busy.size > _PER_INTERVAL_LIMIT:
+        _sample_across(out, t_s, start, intervals, laws, quats, angles0, c_np0)
+    else:
+        for k in busy.tolist():
+            iv = intervals[k]
+            axis = iv.axis
+            c = (float(axis[0]), float(axis[1]), float(axis[2]))
+            q_k, p_k, direction = _interval_constants(quats[k], c, c_np0)
+            for lo in range(int(bounds[k]), int(ends[k]), _SAMPLE_BLOCK):
+                part = slice(lo, min(lo + _SAMPLE_BLOCK, int(ends[k])))
+                nu, theta = laws[k].nu_theta(t_s[part] - iv.t_start_s)
+                out.nu[part] = nu
+                np.multiply(nu[:, None], axis, out=out.omega_p[part])
+                np.multiply(nu[:, None], direction, out=out.omega_i[part])
+                np.add(theta, angles0[k], out=out.angle[part])
+                half = 0.5 * theta
+                ch, sh = np.cos(half), np.sin(half)
+                w = ch * q_k[0] + sh * p_k[0]
+                v = ch[:, None] * q_k[1:] + sh[:, None] * p_k[1:]
+                out.phi[part] = _rotvec_of(w, v)
+    return out.solution(
+        "analytic", t_s, problem, {"intervals": float(len(intervals))}, tuple(intervals)
+    )
+
+
+def _sample_across(
+    out: OutputSeries,
+    t_s: FloatArray,
+    start: FloatArray,
+    intervals: list[Interval],
+    laws: list[_Law],
+    quats: list[tuple[float, float, float, float]],
+    angles0: list[float],
+    c_np0: FloatArray,
+) -> None:
+    """Sampling vectorized across intervals, chunk by chunk of the grid."""
     axes = np.array([iv.axis for iv in intervals])
     nu0 = np.array([law.nu0 for law in laws])
     alpha = np.array([law.alpha for law in laws])
     c0 = np.array([law.c0 for law in laws])
     elliptic = np.array([law.elliptic is not None for law in laws])
-    q_start = np.asarray(quats)
-    angle_start = np.asarray(angles0)
-    out = OutputSeries(t_s.size)
+    q_start = np.array(quats)
+    angle_start = np.array(angles0)
     for part in chunks(0, t_s.size):
         t = t_s[part]
         idx = np.clip(np.searchsorted(start, t, side="right") - 1, 0, start.size - 1)
@@ -445,9 +936,6 @@ def _sample(
         q = quat_mul(q_start[idx], quat_from_axis_angle(axis, theta))
         out.nu[part] = nu
         out.omega_p[part] = axis * nu[:, None]
-        out.omega_i[part] = quat_apply(q, out.omega_p[part]) @ problem.c_np0.T
+        out.omega_i[part] = quat_apply(q, out.omega_p[part]) @ c_np0.T
         out.angle[part] = angle_start[idx] + theta
         out.phi[part] = quat_rotvec(q)
-    return out.solution(
-        "analytic", t_s, problem, {"intervals": float(len(intervals))}, tuple(intervals)
-    )

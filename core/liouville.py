@@ -26,7 +26,14 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["liouville_s_S", "liouville_nu_theta", "liouville_singularity", "liouville_branch"]
+__all__ = [
+    "liouville_s_S",
+    "liouville_nu_theta",
+    "liouville_nu_theta_scalar",
+    "liouville_singularity",
+    "liouville_branch",
+    "liouville_branch_scalar",
+]
 
 FloatArray = NDArray[np.float64]
 
@@ -192,4 +199,71 @@ def liouville_branch(
         c2 = t0 + u0 / k if math.isfinite(u0) else None
         return ("ch" if c0 < 0.0 else "sh"), c1, c2
     # nu = |c1| sin^-2(k (t - c2)), cot(phi0) = alpha / k, phi0 in (0, pi)
+    return "sin", c1, t0 + math.atan2(k, alpha) / k
+
+
+def liouville_nu_theta_scalar(
+    nu0: float, alpha: float, c0: float, tau: float
+) -> tuple[float, float]:
+    """:func:`liouville_nu_theta` for one ``tau``, in plain floats (no numpy call overhead).
+
+    The same formulas: the series of ``C`` and ``S`` in ``x = q tau^2`` for ``|x| < 0.1``, the
+    overflow-free ``E = exp(-k tau)`` form for ``x >= 0.1``, ``cos``/``sin`` for ``x <= -0.1``.
+    Returns NaN-free values wherever the array version does (past a blow-up: ``inf``/NaN as
+    there).
+    """
+    q = alpha * alpha - 0.5 * c0 * nu0
+    x = q * tau * tau
+    if abs(x) < _SERIES_LIMIT:
+        c_sum = _C_COEF[0]
+        s_sum = _S_COEF[0]
+        for cc, sc in zip(_C_COEF[1:], _S_COEF[1:], strict=True):
+            c_sum = c_sum * x + cc
+            s_sum = s_sum * x + sc
+        big_s = tau * s_sum
+        s = c_sum - alpha * big_s
+        if s == 0.0:
+            return math.inf, math.inf
+        return nu0 / (s * s), nu0 * big_s / s
+    if x > 0.0:
+        k = math.sqrt(q)
+        d = -0.5 * c0 * nu0
+        small = d / (k * (k + abs(alpha)))
+        one_minus = small if alpha >= 0.0 else 1.0 - alpha / k
+        one_plus = small if alpha < 0.0 else 1.0 + alpha / k
+        e2 = math.exp(-2.0 * k * tau)
+        den = e2 * one_plus + one_minus
+        if den == 0.0:
+            return math.inf, math.inf
+        return 4.0 * nu0 * e2 / (den * den), -nu0 * math.expm1(-2.0 * k * tau) / (k * den)
+    k = math.sqrt(-q)
+    kt = k * tau
+    big_s = math.sin(kt) / k
+    s = math.cos(kt) - alpha * big_s
+    if s == 0.0:
+        return math.inf, math.inf
+    return nu0 / (s * s), nu0 * big_s / s
+
+
+def liouville_branch_scalar(
+    t0: float, nu0: float, alpha: float, c0: float
+) -> tuple[str, float | None, float | None]:
+    """:func:`liouville_branch` in plain floats."""
+    if nu0 == 0.0:
+        return "zero", None, None
+    if c0 == 0.0:
+        return "exponential", None, None
+    q = alpha * alpha - 0.5 * c0 * nu0
+    c1 = 2.0 * q / abs(c0)
+    if q == 0.0:
+        return "rational", 0.0, (t0 + 1.0 / alpha) if alpha != 0.0 else None
+    k = math.sqrt(abs(q))
+    if q > 0.0:
+        d = -0.5 * c0 * nu0
+        small = d / (k * (k + abs(alpha)))
+        one_minus = small if alpha >= 0.0 else 1.0 - alpha / k
+        one_plus = small if alpha < 0.0 else 1.0 + alpha / k
+        ratio = abs(one_plus / one_minus) if one_minus != 0.0 else math.inf
+        c2 = t0 + 0.5 * math.log(ratio) / k if 0.0 < ratio < math.inf else None
+        return ("ch" if c0 < 0.0 else "sh"), c1, c2
     return "sin", c1, t0 + math.atan2(k, alpha) / k

@@ -16,7 +16,14 @@ from numpy.typing import ArrayLike, NDArray
 from core.errors import InputError
 from core.types import DriftPolynomial
 
-__all__ = ["CompiledPolynomial", "compile_polynomial", "compose_jet", "MULTI_INDICES"]
+__all__ = [
+    "CompiledPolynomial",
+    "compile_polynomial",
+    "compose_jet",
+    "MULTI_INDICES",
+    "PlainPolynomial",
+    "PlainSeries",
+]
 
 FloatArray = NDArray[np.float64]
 
@@ -39,15 +46,24 @@ class CompiledPolynomial:
     _derivative_tables: list[tuple[NDArray[np.int64], FloatArray]] = field(
         default_factory=list, repr=False, compare=False
     )
+    _plain: list[PlainPolynomial] = field(default_factory=list, repr=False, compare=False)
 
-    def __post_init__(self) -> None:
+    def _tables(self) -> list[tuple[NDArray[np.int64], FloatArray]]:
         # For each |beta| = 0..3: exponents a - beta of every term (clipped at 0) and the
-        # binomial weights prod C(a_i, beta_i), zero where beta > a; computed once here.
-        for beta in MULTI_INDICES:
-            expo = self.powers[None, :, :] - beta[:, None, :]  # (r, m, 3)
-            ok = np.all(expo >= 0, axis=2)
-            binom = _BINOM[self.powers[None, :, :], beta[:, None, :]].prod(axis=2)
-            self._derivative_tables.append((np.where(ok[..., None], expo, 0), binom * ok))
+        # binomial weights prod C(a_i, beta_i), zero where beta > a; computed on first use.
+        if not self._derivative_tables:
+            for beta in MULTI_INDICES:
+                expo = self.powers[None, :, :] - beta[:, None, :]  # (r, m, 3)
+                ok = np.all(expo >= 0, axis=2)
+                binom = _BINOM[self.powers[None, :, :], beta[:, None, :]].prod(axis=2)
+                self._derivative_tables.append((np.where(ok[..., None], expo, 0), binom * ok))
+        return self._derivative_tables
+
+    def plain(self) -> PlainPolynomial:
+        """The same polynomial for plain-float evaluation (built once, cached)."""
+        if not self._plain:
+            self._plain.append(PlainPolynomial(self.powers, self.coefficients))
+        return self._plain[0]
 
     def __call__(self, f: ArrayLike) -> FloatArray:
         """Drift rate ``omega`` (..., 3), rad/s, at specific forces ``f`` (..., 3), m/s^2."""
@@ -97,10 +113,147 @@ class CompiledPolynomial:
         for k in range(1, self.max_power + 1):
             table[:, k] = table[:, k - 1] * f0
         out = []
-        for expo, weight in self._derivative_tables[: order + 1]:
+        for expo, weight in self._tables()[: order + 1]:
             vals = table[0, expo[..., 0]] * table[1, expo[..., 1]] * table[2, expo[..., 2]]
             out.append(np.asarray((weight * vals) @ self.coefficients))
         return out
+
+
+class PlainPolynomial:
+    """A drift polynomial evaluated in plain Python floats, for the analytic method's 3-vectors.
+
+    For one point a numpy call costs more than the arithmetic (a few microseconds each); these
+    loops over the terms cost well under a microsecond per term.
+    """
+
+    __slots__ = ("terms", "max_x", "max_y", "max_z")
+
+    def __init__(self, powers: NDArray[np.int64], coefficients: FloatArray) -> None:
+        self.terms = [
+            (int(a), int(b), int(c), float(kx), float(ky), float(kz))
+            for (a, b, c), (kx, ky, kz) in zip(powers.tolist(), coefficients.tolist(), strict=True)
+        ]
+        self.max_x = max(t[0] for t in self.terms)
+        self.max_y = max(t[1] for t in self.terms)
+        self.max_z = max(t[2] for t in self.terms)
+
+    def value(self, fx: float, fy: float, fz: float) -> tuple[float, float, float]:
+        """``P(f)`` for one specific force (3 floats)."""
+        px = [1.0]
+        for _ in range(self.max_x):
+            px.append(px[-1] * fx)
+        py = [1.0]
+        for _ in range(self.max_y):
+            py.append(py[-1] * fy)
+        pz = [1.0]
+        for _ in range(self.max_z):
+            pz.append(pz[-1] * fz)
+        wx = wy = wz = 0.0
+        for a, b, c, kx, ky, kz in self.terms:
+            m = px[a] * py[b] * pz[c]
+            wx += kx * m
+            wy += ky * m
+            wz += kz * m
+        return wx, wy, wz
+
+    def series(self, fx: list[float], fy: list[float], fz: list[float]) -> list[list[float]]:
+        """Taylor coefficients of ``P(f(s))`` from those of ``f`` (each a list of K + 1 floats).
+
+        Truncated power-series arithmetic, exact to order K; returns K + 1 lists ``[wx, wy, wz]``.
+        """
+        state = self.series_state(len(fx) - 1)
+        return [list(state.push(x, y, z)) for x, y, z in zip(fx, fy, fz, strict=True)]
+
+    def series_state(self, order: int = 3) -> PlainSeries:
+        """An empty Taylor-mode evaluation to ``order``, fed one coefficient of ``f`` at a
+        time."""
+        return PlainSeries(self, order)
+
+
+class PlainSeries:
+    """Taylor-mode evaluation of a :class:`PlainPolynomial` along ``f(s) = sum f_n s^n``.
+
+    :meth:`push` takes ``f_n`` and returns ``omega_n``, the n-th Taylor coefficient of
+    ``P(f(s))`` (which depends on ``f_0 .. f_n`` only): a recursion whose later coefficients of
+    ``f`` depend on earlier ones of ``omega`` needs exactly this. Each push extends the power
+    tables of the three components and each term's running products by one coefficient.
+    The tables are preallocated for ``order``: :meth:`start` begins a new series at no cost,
+    so one instance serves every interval of a run (it is not shared between threads).
+    """
+
+    __slots__ = ("n", "bases", "one", "plan")
+
+    def __init__(self, poly: PlainPolynomial, order: int = 3) -> None:
+        self.n = 0
+        size = order + 1
+        tops = (poly.max_x, poly.max_y, poly.max_z)
+        self.one = [1.0] + [0.0] * order  # s^0
+        tables = [[self.one] + [[0.0] * size for _ in range(top)] for top in tops]
+        # (component, its series, its powers 2..top) for the components that appear.
+        self.bases = [(j, t[1], t[2:]) for j, t in enumerate(tables) if len(t) > 1]
+        # Per term: (factors, running products, kx, ky, kz); a term with one factor reads
+        # its power table directly, with two or three it keeps the running products.
+        plan = []
+        for a, b, c, kx, ky, kz in poly.terms:
+            factors = [tables[j][e] for j, e in ((0, a), (1, b), (2, c)) if e] or [self.one]
+            prods = [[0.0] * size for _ in range(len(factors) - 1)]
+            plan.append((factors[0], list(zip(factors[1:], prods, strict=True)), kx, ky, kz))
+        self.plan = plan
+
+    def start(self) -> PlainSeries:
+        """Begin a new series (the next push is ``f_0``)."""
+        self.n = 0
+        return self
+
+    def push(self, fx: float, fy: float, fz: float) -> tuple[float, float, float]:
+        n = self.n
+        f = (fx, fy, fz)
+        for j, base, tables in self.bases:
+            base[n] = f[j]
+            prev = base
+            for table in tables:
+                table[n] = _conv(prev, base, n)
+                prev = table
+        wx = wy = wz = 0.0
+        for first, chain, kx, ky, kz in self.plan:
+            prev = first
+            for factor, prod in chain:
+                prod[n] = _conv(prev, factor, n)
+                prev = prod
+            m = prev[n]
+            if m != 0.0:
+                wx += kx * m
+                wy += ky * m
+                wz += kz * m
+        self.n = n + 1
+        return wx, wy, wz
+
+
+def _conv(p: list[float], q: list[float], n: int) -> float:
+    """Coefficient ``n`` of the product of two series."""
+    if n == 0:
+        return p[0] * q[0]
+    if n == 1:
+        return p[0] * q[1] + p[1] * q[0]
+    acc = 0.0
+    for i in range(n + 1):
+        acc += p[i] * q[n - i]
+    return acc
+
+
+def _series_mul(p: list[float], q: list[float]) -> list[float]:
+    """Truncated product of two Taylor series of equal length."""
+    n = len(p)
+    return [sum(p[i] * q[k - i] for i in range(k + 1)) for k in range(n)]
+
+
+def _series_powers(s: list[float], top: int) -> list[list[float]]:
+    """``s^0 .. s^top`` as truncated series."""
+    one = [1.0] + [0.0] * (len(s) - 1)
+    out = [one]
+    for _ in range(top):
+        out.append(_series_mul(out[-1], s))
+    return out
 
 
 def compose_jet(d: list[FloatArray], f_jet: FloatArray) -> FloatArray:
@@ -183,7 +336,16 @@ def compile_polynomial(drift: DriftPolynomial) -> CompiledPolynomial:
         raise InputError(
             "drift.powers", f"exponents above {_MAX_ORDER_SUPPORTED} are not supported"
         )
-    unique, inverse = np.unique(powers, axis=0, return_inverse=True)
-    merged = np.zeros((unique.shape[0], 3))
-    np.add.at(merged, inverse.ravel(), coefficients)
-    return CompiledPolynomial(unique, merged, int(unique.max()))
+    # Merge repeated exponents (sorted, as np.unique(axis=0) would), in plain Python: cheaper
+    # than np.unique for the few dozen terms a drift model has.
+    merged: dict[tuple[int, ...], list[float]] = {}
+    for key, coef in zip(map(tuple, powers.tolist()), coefficients.tolist(), strict=True):
+        row = merged.setdefault(key, [0.0, 0.0, 0.0])
+        row[0] += coef[0]
+        row[1] += coef[1]
+        row[2] += coef[2]
+    keys = sorted(merged)
+    unique = np.array(keys, dtype=np.int64).reshape(-1, 3)
+    return CompiledPolynomial(
+        unique, np.array([merged[k] for k in keys]).reshape(-1, 3), int(unique.max())
+    )
