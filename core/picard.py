@@ -351,6 +351,7 @@ class _Group:
     ang_end: float
     sweeps: int
     update: float
+    angle_unresolved: int = 0
 
 
 class _NoContraction(Exception):
@@ -364,13 +365,14 @@ class _Unresolved(Exception):
 
 
 def _tail_estimate(coef: FloatArray) -> FloatArray:
-    """Size of the first neglected Chebyshev coefficient per window from the last four
-    (geometric decay, even and odd degrees apart), ``coef`` (3, w, 4) -> (w,)."""
+    """Size of the first neglected Chebyshev coefficients per window, extrapolated from the
+    last four (geometric decay over two degrees, even and odd degrees apart, never growing):
+    ``coef`` (3, w, 4) -> (w,)."""
     c = np.abs(coef).max(axis=0)  # (w, 4): degrees n-4 .. n-1
     tiny = np.finfo(float).tiny
     with np.errstate(divide="ignore", invalid="ignore"):
         r = np.maximum(c[:, 3] / np.maximum(c[:, 1], tiny), c[:, 2] / np.maximum(c[:, 0], tiny))
-    return np.asarray(np.maximum(c[:, 2], c[:, 3]) * np.sqrt(np.minimum(r, 1.0)))
+    return np.asarray(np.maximum(c[:, 2], c[:, 3]) * np.minimum(r, 1.0))
 
 
 def _iterate(
@@ -459,20 +461,82 @@ def _iterate(
     tail_check(rhs, scale_rate)
     phi_coef = np.transpose(rhs.reshape(3, w, n) @ basis.int_coef.T, (1, 2, 0))  # (w, n+1, 3)
     nu = np.sqrt(omega[0] * omega[0] + omega[1] * omega[1] + omega[2] * omega[2]).reshape(w, n)
-    ang_loc = (nu @ integrate_t) * half[:, None]
-    ang_ends = ang_loc[:, -1]
-    ang_start = np.cumsum(ang_ends) - ang_ends
+    phi0 = start.T.copy()
+    ang_w, ang_coef, unresolved = _angle_integrals(
+        problem, poly, a, bnd, q, phi0, phi_coef, nu, basis
+    )
+    ang_start = np.cumsum(ang_w) - ang_w
     return _Group(
         edges=edges,
-        phi0=start.T.copy(),
+        phi0=phi0,
         ang0=ang_start,
         phi_coef=phi_coef,
-        ang_coef=nu @ basis.int_coef.T,
+        ang_coef=ang_coef,
         phi_end=phi[:, -1].copy(),
-        ang_end=float(ang_start[-1] + ang_ends[-1]),
+        ang_end=float(ang_start[-1] + ang_w[-1]),
         sweeps=sweep,
         update=update,
+        angle_unresolved=unresolved,
     )
+
+
+ANGLE_LEVELS = 3
+"""The rotation angle integrates ``nu = |omega|``, which is not a polynomial where ``omega``
+is: a window whose ``nu`` is not resolved by its nodes is resampled on nested Lobatto grids
+of ``(n - 1) 2^l + 1`` nodes, ``l`` up to this, from the converged attitude."""
+
+
+def _angle_integrals(
+    problem: Problem,
+    poly: _RowPolynomial,
+    a: FloatArray,
+    bnd: FloatArray,
+    q: FloatArray,
+    phi0: FloatArray,
+    phi_coef: FloatArray,
+    nu: FloatArray,
+    basis: _Basis,
+) -> tuple[FloatArray, FloatArray, int]:
+    """Integral of ``nu`` over each window (w,), Chebyshev coefficients of its running
+    integral over ``[-1, 1]`` (w, k), and the count of windows left unresolved."""
+    half = 0.5 * (bnd - a)
+    scale = float(nu.max()) if nu.size else 0.0
+    coef = nu @ basis.int_coef.T
+    total = (nu @ basis.integrate[-1]) * half
+    tails = _tail_estimate((nu @ basis.tail.T)[None])
+    bad = np.flatnonzero(tails > RESOLUTION * scale)
+    if bad.size == 0:
+        return total, coef, 0
+    identity = bool(q[0, 0] == 1.0 and not np.any(q[0, 1:]))
+    n = basis.n
+    width = (n - 1) * 2**ANGLE_LEVELS + 2
+    wide = np.zeros((a.size, width))
+    wide[:, : n + 1] = coef
+    for level in range(1, ANGLE_LEVELS + 1):
+        fine = _basis((n - 1) * 2**level + 1)
+        aa, bb, hh = a[bad], bnd[bad], half[bad]
+        t = aa[:, None] + (fine.x[None, :] + 1.0) * hh[:, None]
+        t[:, 0], t[:, -1] = aa, bb
+        b = _force_at_nodes(problem, aa, bb, t)
+        bg = b if identity else quat_apply_conj(q, b.T).T
+        # phi at the fine nodes from the converged window integral (a polynomial of degree n).
+        phi = phi0[bad][:, None, :] + hh[:, None, None] * np.einsum(
+            "ik,wkj->wij", cheb.chebvander(fine.x, n), phi_coef[bad]
+        )
+        phi_r = np.ascontiguousarray(np.transpose(phi, (2, 0, 1)).reshape(3, -1))
+        th2 = phi_r[0] * phi_r[0] + phi_r[1] * phi_r[1] + phi_r[2] * phi_r[2]
+        sa, sb, _ = _rotation_coefficients(th2)
+        pxv = _cross_rows(phi_r, bg)
+        omega = poly(bg - sa * pxv + sb * _cross_rows(phi_r, pxv))
+        nu_f = np.sqrt(omega[0] ** 2 + omega[1] ** 2 + omega[2] ** 2).reshape(bad.size, -1)
+        total[bad] = (nu_f @ fine.integrate[-1]) * hh
+        wide[bad] = 0.0
+        wide[bad, : fine.n + 1] = nu_f @ fine.int_coef.T
+        tails = _tail_estimate((nu_f @ fine.tail.T)[None])
+        bad = bad[tails > RESOLUTION * scale]
+        if bad.size == 0:
+            break
+    return total, wide, int(bad.size)
 
 
 def _group_breaks(plan: _Plan) -> list[tuple[int, int]]:
@@ -526,6 +590,7 @@ def _fill(
             phi = group.phi0[win] + half[:, None] * np.einsum(
                 "mk,mkj->mj", tk, group.phi_coef[win]
             )
+            tk = cheb.chebvander(x, group.ang_coef.shape[1] - 1)
             ang = ang_base + group.ang0[win] + half * np.einsum("mk,mk->m", tk, group.ang_coef[win])
         qt = _quat_from_rotvec(phi)
         if not identity:
@@ -578,6 +643,7 @@ def solve_picard(problem: Problem, t_s: FloatArray, *, tol: float = 1e-12) -> Dr
         "restarts": 0.0,
         "refinements": 0.0,
         "max_update": 0.0,
+        "angle_unresolved": 0.0,
         "fallback": 0.0,
     }
     q = np.array([[1.0, 0.0, 0.0, 0.0]])
@@ -643,6 +709,7 @@ def solve_picard(problem: Problem, t_s: FloatArray, *, tol: float = 1e-12) -> Dr
         stats["max_sweeps"] = max(stats["max_sweeps"], float(group.sweeps))
         stats["windows"] += nw
         stats["max_update"] = max(stats["max_update"], group.update)
+        stats["angle_unresolved"] += group.angle_unresolved
         last = edges[-1] == t_end
         hi = t_s.size if last else int(np.searchsorted(t_s, edges[-1], side="left"))
         _fill(problem, t_s, out, lo, hi, group, q, ang_base, basis)
