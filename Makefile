@@ -19,10 +19,12 @@ serve: $(STAMP)
 
 test: $(STAMP)
 	bash scripts/ensure-redis.sh
+	bash scripts/ensure-nginx.sh
 	$(BIN)/python -m pytest
 
 test-all: $(STAMP)
 	bash scripts/ensure-redis.sh
+	bash scripts/ensure-nginx.sh
 	$(BIN)/python -m pytest -m "slow or not slow"
 
 lint: $(STAMP)

@@ -14,7 +14,16 @@ PROBLEM_TYPES: dict[str, str] = {
     "unsupported-media-type": "urn:gyrodrift:problem:unsupported-media-type",
     "unauthorized": "urn:gyrodrift:problem:unauthorized",
     "compute-timeout": "urn:gyrodrift:problem:compute-timeout",
+    "overloaded": "urn:gyrodrift:problem:overloaded",
+    "worker-failed": "urn:gyrodrift:problem:worker-failed",
+    "request-timeout": "urn:gyrodrift:problem:request-timeout",
+    "header-too-large": "urn:gyrodrift:problem:header-too-large",
+    "transfer-coding-not-implemented": "urn:gyrodrift:problem:transfer-coding-not-implemented",
+    "too-many-connections": "urn:gyrodrift:problem:too-many-connections",
+    "bad-request": "urn:gyrodrift:problem:bad-request",
 }
+"""Every problem type the service sends, by name (``type`` is the URN; ``about:blank`` only for
+a plain 404/405/304-like answer with nothing more to say)."""
 
 
 class ProblemFieldError(BaseModel):

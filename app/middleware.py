@@ -137,6 +137,7 @@ class RequestFraming:
                 "the only transfer coding supported is chunked (alone); send the body with "
                 "Content-Length or Transfer-Encoding: chunked",
                 title="Not Implemented",
+                problem="transfer-coding-not-implemented",
                 headers={"Connection": "close"},
             )
             await response(scope, receive, send)
@@ -161,6 +162,7 @@ class RequestFraming:
                     f"the request body did not arrive in time ({received} bytes received; at "
                     f"least {self.min_rate_bytes_s:g} bytes/s are needed after the first "
                     f"{self.body_timeout_s:g} s)",
+                    problem="request-timeout",
                     headers={"Connection": "close"},
                 ) from None
             if message["type"] == "http.request":

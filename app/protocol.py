@@ -52,9 +52,21 @@ class ConnectionLimits:
 # prometheus_client (see app.__main__), so it builds its few problem documents itself.
 
 
+# The problem types of api_schemas.PROBLEM_TYPES that this layer sends, by status.
+_PROBLEM_BY_STATUS = {
+    400: "bad-request",
+    408: "request-timeout",
+    431: "header-too-large",
+    501: "transfer-coding-not-implemented",
+    503: "too-many-connections",
+}
+
+
 def _problem_body(status: int, detail: str) -> bytes:
     title = HTTPStatus(status).phrase
-    return orjson.dumps({"type": "about:blank", "title": title, "status": status, "detail": detail})
+    name = _PROBLEM_BY_STATUS.get(status)
+    kind = f"urn:gyrodrift:problem:{name}" if name else "about:blank"
+    return orjson.dumps({"type": kind, "title": title, "status": status, "detail": detail})
 
 
 def _problem_bytes(status: int, detail: str, extra: tuple[tuple[bytes, bytes], ...] = ()) -> bytes:

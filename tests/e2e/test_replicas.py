@@ -7,6 +7,7 @@ and restarting it disturbs nothing else.
 from __future__ import annotations
 
 import copy
+import os
 import time
 from collections.abc import Iterator
 from typing import Any
@@ -20,7 +21,10 @@ from tests.e2e.redis_server import REDIS_SERVER, RedisServer
 
 pytestmark = [
     pytest.mark.redis,
-    pytest.mark.skipif(REDIS_SERVER is None, reason="redis-server is not on PATH"),
+    # In CI a missing redis-server is a failure (scripts/ensure-redis.sh installs it), not a skip.
+    pytest.mark.skipif(
+        REDIS_SERVER is None and not os.environ.get("CI"), reason="redis-server is not on PATH"
+    ),
 ]
 
 
