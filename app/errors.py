@@ -54,12 +54,6 @@ class ProblemException(Exception):
         self.headers = headers
 
 
-def _problem_type(problem: str | None) -> str:
-    if not problem:
-        return "about:blank"
-    return PROBLEM_TYPES.get(problem) or f"urn:gyrodrift:problem:{problem}"
-
-
 def problem_response(
     status: int,
     detail: str | None = None,
@@ -71,7 +65,7 @@ def problem_response(
     headers: Mapping[str, str] | None = None,
 ) -> Response:
     body: dict[str, Any] = {
-        "type": _problem_type(problem),
+        "type": PROBLEM_TYPES[problem] if problem else "about:blank",
         "title": title or HTTPStatus(status).phrase,
         "status": status,
     }
