@@ -201,23 +201,50 @@ class _Model:
     def omega_jet(self, bk: list[Vec], order: int) -> list[Vec]:
         """Taylor coefficients of the true drift rate from those of ``e_k^T b`` (as
         :meth:`core.model.Problem.omega_jet`, in plain floats)."""
-        turns: list[tuple[float, ...]] = []  # R_1 .. R_n, R = e_k^T E
+        # R = e_k^T E = I + R_1 s + R_2 s^2 + ..., R' = R [omega x]; with [w x]^T v = -w x v
+        # the terms R_m^T b_{n-m} that f_n = sum_m R_m^T b_{n-m} needs are, written out,
+        #   R_1^T v = -w0 x v,   R_2^T v = (w0 x (w0 x v) - w1 x v) / 2,
+        #   R_3^T v = (w1 x (w0 x v) + w0 x (w1 x v) / 2 - w0 x (w0 x (w0 x v)) / 2
+        #              - w2 x v) / 3.
         series = self.series.start()
-        omega: list[Vec] = []
-        for n in range(order + 1):
-            f = bk[n]
-            for m in range(1, n + 1):
-                rt = _mat_t_vec(turns[m - 1], bk[n - m])
-                f = (f[0] + rt[0], f[1] + rt[1], f[2] + rt[2])
-            omega.append(series.push(f[0], f[1], f[2]))
-            if n < order:
-                acc = list(_skew(omega[n]))
-                for m in range(1, n + 1):
-                    term = _mat_skew(turns[m - 1], omega[n - m])
-                    for i in range(9):
-                        acc[i] += term[i]
-                turns.append(tuple(x / (n + 1) for x in acc))
-        return omega
+        b0 = bk[0]
+        w0 = series.push(b0[0], b0[1], b0[2])
+        out = [w0]
+        if order == 0:
+            return out
+        b1 = bk[1]
+        w0b0 = _cross(w0, b0)
+        f1 = (b1[0] - w0b0[0], b1[1] - w0b0[1], b1[2] - w0b0[2])
+        w1 = series.push(f1[0], f1[1], f1[2])
+        out.append(w1)
+        if order == 1:
+            return out
+        b2 = bk[2]
+        w0b1 = _cross(w0, b1)
+        w00b0 = _cross(w0, w0b0)
+        w1b0 = _cross(w1, b0)
+        f2 = tuple(b2[i] - w0b1[i] + 0.5 * (w00b0[i] - w1b0[i]) for i in range(3))
+        w2 = series.push(f2[0], f2[1], f2[2])
+        out.append(w2)
+        if order == 2:
+            return out
+        b3 = bk[3]
+        w0b2 = _cross(w0, b2)
+        w00b1 = _cross(w0, w0b1)
+        w1b1 = _cross(w1, b1)
+        w10b0 = _cross(w1, w0b0)
+        w01b0 = _cross(w0, w1b0)
+        w000b0 = _cross(w0, w00b0)
+        w2b0 = _cross(w2, b0)
+        f3 = tuple(
+            b3[i]
+            - w0b2[i]
+            + 0.5 * (w00b1[i] - w1b1[i])
+            + (w10b0[i] + 0.5 * (w01b0[i] - w000b0[i]) - w2b0[i]) / 3.0
+            for i in range(3)
+        )
+        out.append(series.push(f3[0], f3[1], f3[2]))
+        return out
 
 
 def _law_from_jet(
@@ -493,48 +520,46 @@ def _end_of_interval(
 # --------------------------------------------------------------------------------------------
 
 
-def _miss_model(jet: list[Vec], c: Vec, nu0: float) -> tuple[list[Vec], float]:
-    """Perpendicular parts of ``omega_1 .. omega_K`` (the Taylor model of the miss is
-    ``|sum_k perp_k tau^k| / nu0``) and ``nu0``."""
-    perp = []
-    for w in jet[1:]:
-        perp.append(_axpy(-_dot(c, w), c, w))
-    return perp, nu0
+def _miss_model(jet: list[Vec], c: Vec) -> list[float]:
+    """The Taylor model of the miss as a polynomial: ``(nu0 miss)^2 = sum_n g[n] tau^n``.
+
+    ``omega_true - (omega_true . c) c ~ sum_k perp_k tau^k`` with ``perp_k`` the part of
+    ``omega_k`` (the jet) across the axis; ``g`` is its squared norm (Gram sums
+    ``perp_i . perp_j`` collected by ``i + j``), ``g[0] = g[1] = 0``.
+    """
+    perp = [_axpy(-_dot(c, w), c, w) for w in jet[1:]]
+    g = [0.0] * (2 * len(perp) + 1)
+    for i, a in enumerate(perp, start=1):
+        for j, b in enumerate(perp, start=1):
+            g[i + j] += _dot(a, b)
+    return g
 
 
-def _model_miss(perp: list[Vec], nu0: float, tau: float) -> tuple[float, float]:
-    """The model's miss at ``tau`` and its exponent ``d log miss / d log tau``."""
-    v = (0.0, 0.0, 0.0)
-    dv = (0.0, 0.0, 0.0)
-    tk = 1.0
-    for k, p in enumerate(perp, start=1):
-        dv = _axpy(k * tk, p, dv)  # k p tau^(k-1)
-        tk *= tau
-        v = _axpy(tk, p, v)
-    vv = _dot(v, v)
-    if vv == 0.0:
-        return 0.0, 1.0
-    return math.sqrt(vv) / nu0, tau * _dot(v, dv) / vv
-
-
-def _predict_end(perp: list[Vec], nu0: float, tolerance: float) -> tuple[float, float]:
+def _predict_end(g: list[float], nu0: float, tolerance: float) -> tuple[float, float]:
     """Root of the Taylor model of the miss at the tolerance, and the model's exponent there
-    (``inf`` if the model never reaches it)."""
-    target = tolerance * nu0
+    (``d log miss / d log tau``; ``inf`` if the model never reaches the tolerance)."""
+    target = (tolerance * nu0) ** 2
     tau = math.inf
-    for k, p in enumerate(perp, start=1):
-        n = math.sqrt(_dot(p, p))
-        if n > 0.0:
-            tau = (target / n) ** (1.0 / k)
+    for n, gn in enumerate(g):
+        if gn > 0.0:
+            tau = (target / gn) ** (1.0 / n)
             break
     if not math.isfinite(tau):
         return math.inf, 1.0
     expo = 1.0
-    for _ in range(6):  # Newton steps on log miss against log tau
-        miss, expo = _model_miss(perp, nu0, tau)
-        if not (miss > 0.0 and expo > 0.25 and math.isfinite(miss)):
+    for _ in range(6):  # Newton steps on log(miss^2) against log tau
+        value = slope = 0.0
+        power = 1.0
+        for n, gn in enumerate(g):
+            value += gn * power
+            slope += n * gn * power
+            power *= tau
+        if not (value > 0.0 and slope > 0.0 and math.isfinite(value)):
             break
-        step = max(-2.0, min(2.0, math.log(tolerance / miss) / expo))
+        expo = 0.5 * slope / value  # of miss, not miss^2
+        if expo < 0.25:
+            break
+        step = max(-2.0, min(2.0, 0.5 * math.log(target / value) / expo))
         tau *= math.exp(step)
         if abs(step) < 1e-3:
             break
@@ -563,10 +588,13 @@ def _lean_end(
     hi, m_hi = math.inf, math.inf  # the first failing one
     passes = [0.0]
     tau_p, expo = guess
+    target = (1.0 - 0.5 * _END_SLACK) * tolerance
+    # The first probe aims inside the tolerance by half the slack, so that an accurate model
+    # ends the interval with this one check.
+    tau_p *= (target / tolerance) ** (1.0 / expo)
     scale = min(tau_p, span) if tau_p > 0.0 else span
     tau = scale
     last: tuple[float, float] | None = None  # previous probe, for the secant exponent
-    target = (1.0 - 0.5 * _END_SLACK) * tolerance
     for _ in range(_MAX_PROBES):
         # Every kink below the probe is checked first (in order): the law's derivatives stop
         # being valid there.
@@ -718,8 +746,11 @@ def solve_analytic(
         e = _dcm_plain(q_k)
         u = model.frame(e)
         parts = None if model.static else local.parts(np.array(e).reshape(3, 3))
-        with np.errstate(over="ignore", invalid="ignore"):
+        if model.static:  # plain floats: an overflow is an inf, not a warning
             jet = model.omega_jet(model.b_taylor(t_k, order, u, parts), order)
+        else:
+            with np.errstate(over="ignore", invalid="ignore"):
+                jet = model.omega_jet(model.b_taylor(t_k, order, u, parts), order)
         law, c = _law_and_axis(jet, t_k, representation)
         # The pace at which the true axis can turn away from c: |omega'_perp| / nu0, and
         # gravity turning in platform axes at the Earth rate.
@@ -751,7 +782,7 @@ def solve_analytic(
             else:
                 point = _PointCheck(model, t_k, u, parts, c, law, local)
                 if law.nu0 > 0.0:
-                    guess = _predict_end(_miss_model(jet, c, law.nu0)[0], law.nu0, tolerance)
+                    guess = _predict_end(_miss_model(jet, c), law.nu0, tolerance)
                 else:
                     guess = (t_end - t_k, 1.0)
                 gap = _GAP_TURN_RAD / pace if pace > 0.0 else math.inf
@@ -816,7 +847,7 @@ def _parts_or(problem: Problem, parts: FloatArray | None, e: tuple[float, ...]) 
     return parts if parts is not None else problem.parts(np.array(e).reshape(3, 3))
 
 
-_SAMPLE_BLOCK = 1024  # points of one interval sampled at once (bounds the temporaries)
+_SAMPLE_BLOCK = 512  # points of one interval sampled at once (bounds the temporaries)
 _PER_INTERVAL_LIMIT = 64  # intervals with output points, up to which they are sampled one by one
 
 
@@ -863,37 +894,92 @@ def _sample(
 ) -> DriftSolution:
     """Evaluate every interval's closed form on the output grid.
 
-    The grid is sorted, so each interval's points are one slice: with few intervals holding
-    points, each slice is sampled with its interval's constants (small temporaries, no
-    gathers); with many, chunks of the grid are sampled vectorized across intervals.
+    The grid is sorted, so each interval's points are one slice. With few intervals holding
+    points, the grid is taken in blocks: the closed forms and the rotation vectors are one
+    vectorized call per block (parameters repeated per point only for the Liouville law), and
+    the per-interval products are written straight into the output slices. With many, chunks
+    of the grid are sampled vectorized across intervals.
     """
     start = np.array([iv.t_start_s for iv in intervals])
     bounds = np.searchsorted(t_s, start, side="left")
     bounds[0] = 0
     ends = np.append(bounds[1:], t_s.size)
-    busy = np.flatnonzero(ends > bounds)
+    busy = np.flatnonzero(ends > bounds).tolist()
     out = OutputSeries(t_s.size)
     c_np0 = problem.c_np0
-    if busy.size > _PER_INTERVAL_LIMIT:
+    if len(busy) > _PER_INTERVAL_LIMIT:
         _sample_across(out, t_s, start, intervals, laws, quats, angles0, c_np0)
-    else:
-        for k in busy.tolist():
-            iv = intervals[k]
-            axis = iv.axis
-            c = (float(axis[0]), float(axis[1]), float(axis[2]))
-            q_k, p_k, direction = _interval_constants(quats[k], c, c_np0)
-            for lo in range(int(bounds[k]), int(ends[k]), _SAMPLE_BLOCK):
-                part = slice(lo, min(lo + _SAMPLE_BLOCK, int(ends[k])))
-                nu, theta = laws[k].nu_theta(t_s[part] - iv.t_start_s)
-                out.nu[part] = nu
-                np.multiply(nu[:, None], axis, out=out.omega_p[part])
-                np.multiply(nu[:, None], direction, out=out.omega_i[part])
-                np.add(theta, angles0[k], out=out.angle[part])
-                half = 0.5 * theta
-                ch, sh = np.cos(half), np.sin(half)
-                w = ch * q_k[0] + sh * p_k[0]
-                v = ch[:, None] * q_k[1:] + sh[:, None] * p_k[1:]
-                out.phi[part] = _rotvec_of(w, v)
+        return out.solution(
+            "analytic", t_s, problem, {"intervals": float(len(intervals))}, tuple(intervals)
+        )
+    consts = []
+    for k in busy:
+        axis = intervals[k].axis
+        c = (float(axis[0]), float(axis[1]), float(axis[2]))
+        consts.append(_interval_constants(quats[k], c, c_np0))
+    lows = [int(bounds[k]) for k in busy]
+    highs = [int(ends[k]) for k in busy]
+    liouville = all(laws[k].elliptic is None for k in busy)
+    nu0 = np.array([laws[k].nu0 for k in busy])
+    alpha = np.array([laws[k].alpha for k in busy])
+    c0 = np.array([laws[k].c0 for k in busy])
+    t0 = np.array([intervals[k].t_start_s for k in busy])
+    a0 = np.array([angles0[k] for k in busy])
+    first = 0
+    for block_lo in range(0, t_s.size, _SAMPLE_BLOCK):
+        block_hi = min(block_lo + _SAMPLE_BLOCK, t_s.size)
+        while highs[first] <= block_lo:
+            first += 1
+        last = first
+        while last + 1 < len(busy) and lows[last + 1] < block_hi:
+            last += 1
+        sel = slice(first, last + 1)
+        counts = [min(highs[i], block_hi) - max(lows[i], block_lo) for i in range(first, last + 1)]
+        part = slice(block_lo, block_hi)
+        if first == last:
+            tau = t_s[part] - t0[first]
+            if liouville:
+                nu, theta = liouville_nu_theta(
+                    float(nu0[first]), float(alpha[first]), float(c0[first]), tau
+                )
+            else:
+                nu, theta = laws[busy[first]].nu_theta(tau)
+            angle = theta + a0[first]
+        else:
+            tau = t_s[part] - np.repeat(t0[sel], counts)
+            if liouville:
+                nu, theta = liouville_nu_theta(
+                    np.repeat(nu0[sel], counts),
+                    np.repeat(alpha[sel], counts),
+                    np.repeat(c0[sel], counts),
+                    tau,
+                )
+            else:
+                nu, theta = np.empty(tau.size), np.empty(tau.size)
+                at = 0
+                for i, n in zip(range(first, last + 1), counts, strict=True):
+                    nu[at : at + n], theta[at : at + n] = laws[busy[i]].nu_theta(tau[at : at + n])
+                    at += n
+            angle = theta + np.repeat(a0[sel], counts)
+        out.nu[part] = nu
+        out.angle[part] = angle
+        half = 0.5 * theta
+        ch, sh = np.cos(half), np.sin(half)
+        w = np.empty(tau.size)
+        v = np.empty((tau.size, 3))
+        at = 0
+        for i, n in zip(range(first, last + 1), counts, strict=True):
+            q_k, p_k, direction = consts[i]
+            span = slice(at, at + n)
+            grid = slice(block_lo + at, block_lo + at + n)
+            nu_col = nu[span, None]
+            np.multiply(nu_col, intervals[busy[i]].axis, out=out.omega_p[grid])
+            np.multiply(nu_col, direction, out=out.omega_i[grid])
+            w[span] = ch[span] * q_k[0] + sh[span] * p_k[0]
+            np.multiply(ch[span, None], q_k[1:], out=v[span])
+            v[span] += sh[span, None] * p_k[1:]
+            at += n
+        out.phi[part] = _rotvec_of(w, v)
     return out.solution(
         "analytic", t_s, problem, {"intervals": float(len(intervals))}, tuple(intervals)
     )

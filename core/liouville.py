@@ -44,6 +44,10 @@ _C_COEF = tuple(1.0 / math.factorial(2 * n) for n in range(8))[::-1]
 _S_COEF = tuple(1.0 / math.factorial(2 * n + 1) for n in range(8))[::-1]
 
 
+_SERIES_TERM_LIMITS = tuple((1e-17 * math.factorial(2 * n)) ** (1.0 / n) for n in range(1, 8))
+"""``|x|`` below which ``n`` terms leave a remainder ``x^n / (2n)!`` below 1e-17."""
+
+
 def _series_terms(x_max: float) -> int:
     """Fewest terms whose remainder ``x^n / (2n)!`` is below 1e-17 (at most all eight)."""
     for n in range(1, 8):
@@ -214,12 +218,19 @@ def liouville_nu_theta_scalar(
     """
     q = alpha * alpha - 0.5 * c0 * nu0
     x = q * tau * tau
-    if abs(x) < _SERIES_LIMIT:
-        c_sum = _C_COEF[0]
-        s_sum = _S_COEF[0]
-        for cc, sc in zip(_C_COEF[1:], _S_COEF[1:], strict=True):
-            c_sum = c_sum * x + cc
-            s_sum = s_sum * x + sc
+    ax = abs(x)
+    if ax < _SERIES_LIMIT:
+        # As few terms as the array version takes (remainder below 1e-17).
+        terms = 8
+        for n, limit in enumerate(_SERIES_TERM_LIMITS, start=1):
+            if ax < limit:
+                terms = n
+                break
+        c_sum = _C_COEF[-terms]
+        s_sum = _S_COEF[-terms]
+        for i in range(1 - terms, 0):
+            c_sum = c_sum * x + _C_COEF[i]
+            s_sum = s_sum * x + _S_COEF[i]
         big_s = tau * s_sum
         s = c_sum - alpha * big_s
         if s == 0.0:
