@@ -253,9 +253,16 @@ class WorkPool:
 
     @property
     def healthy(self) -> bool:
+        """Whether jobs can run; a pool found broken (every worker died while idle) is replaced
+        here, so that a readiness probe does not keep the replica out of service for it."""
         if self._closed:
             return False
-        return self.processes == 0 or (self._pool is not None and self._pool.active)
+        if self.processes == 0:
+            return True
+        pool = self._pool
+        if pool is not None and not pool.active:
+            self._replace(pool)
+        return self._pool is not None and self._pool.active
 
     async def run(
         self,

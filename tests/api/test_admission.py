@@ -200,6 +200,7 @@ async def test_the_pool_recovers_when_every_worker_dies_idle() -> None:
         for pid in pids:
             os.kill(pid, signal.SIGKILL)
         await asyncio.sleep(0.3)  # pebble sees them gone (and its pool break) within 0.1 s
+        assert pool.healthy  # the broken pool is replaced for the readiness probe
         assert await pool.run(compute.ping) is True
         assert await pool.run(compute.sleep, 0.01) == 0.01
         assert pool.healthy
