@@ -264,7 +264,7 @@ def _plan(problem: Problem, t_end: float) -> _Plan:
     coarse = np.unique(np.concatenate(cuts))
     # Rough bounds of the drift rate and of its sensitivity to the attitude, on the coarse
     # edges (a subsample if there are many) and a uniform grid.
-    stride = max(1, coarse.size // 20000)
+    stride = max(1, coarse.size // 2000)
     probe = np.union1d(coarse[::stride], np.linspace(0.0, t_end, 257))
     b = problem.b(probe)
     nu = np.linalg.norm(problem.polynomial(b), axis=1)
@@ -305,16 +305,37 @@ def _plan(problem: Problem, t_end: float) -> _Plan:
     return _Plan(edges, n, rate_l, nu_max)
 
 
-def _force_at_nodes(problem: Problem, a: FloatArray, bnd: FloatArray, t: FloatArray) -> FloatArray:
-    """``b`` at the nodes ``t`` (w, n) of windows ``[a, bnd]``, each window inside one piece
-    of the history (a step history held at its value at the window start).
+def _dcm(q: FloatArray) -> FloatArray:
+    """Rotation matrix of a unit quaternion (1, 4)."""
+    return np.asarray(quat_apply(q, np.eye(3)).T)
+
+
+def _earth_turn(problem: Problem, a: FloatArray, t: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """``cos`` and ``sin`` of the Earth angle at the nodes ``t`` (w, n), flattened; by angle
+    addition from each window start when the windows are short (series to 1e-20)."""
+    rate = problem.rate_rad_s
+    d = rate * (t - a[:, None])
+    if d.size and float(np.abs(d).max()) <= 1e-3:
+        c0, s0 = np.cos(rate * a)[:, None], np.sin(rate * a)[:, None]
+        d2 = d * d
+        cd = 1.0 - d2 * (0.5 - d2 / 24.0)
+        sd = d * (1.0 - d2 * (1.0 / 6.0 - d2 / 120.0))
+        return (c0 * cd - s0 * sd).ravel(), (s0 * cd + c0 * sd).ravel()
+    angle = (rate * t).ravel()
+    return np.cos(angle), np.sin(angle)
+
+
+def _force_at_nodes(
+    problem: Problem, a: FloatArray, bnd: FloatArray, t: FloatArray, parts: FloatArray
+) -> FloatArray:
+    """``E_g^T b`` at the nodes ``t`` (w, n) of windows ``[a, bnd]``, with
+    ``parts = problem.parts(E_g)``; each window lies inside one piece of the history (a step
+    history is held at its value at the window start).
 
     Returns component-major ``(3, w * n)``.
     """
     hist = problem.history
-    parts = problem.n_parts
-    angle = (problem.rate_rad_s * t).ravel()
-    cos, sin = np.cos(angle), np.sin(angle)
+    cos, sin = _earth_turn(problem, a, t)
     if hist.kind == "static":
         u = parts @ hist.values[0]  # (3 parts, 3)
         return np.asarray(u[0][:, None] + cos * u[1][:, None] + sin * u[2][:, None])
@@ -335,7 +356,10 @@ def _force_at_nodes(problem: Problem, a: FloatArray, bnd: FloatArray, t: FloatAr
             assert hist.spline is not None
             c = np.transpose(hist.spline.c[:, seg, :], (0, 2, 1))[..., None]  # (4, 3, w, 1)
             acc = (((c[0] * d + c[1]) * d + c[2]) * d + c[3]).reshape(3, -1)
-    return np.asarray(parts[0] @ acc + cos * (parts[1] @ acc) + sin * (parts[2] @ acc))
+    out = parts[0] @ acc
+    out += cos * (parts[1] @ acc)
+    out += sin * (parts[2] @ acc)
+    return np.asarray(out)
 
 
 @dataclass
@@ -392,9 +416,8 @@ def _iterate(
     half = 0.5 * (bnd - a)
     t = a[:, None] + (basis.x[None, :] + 1.0) * half[:, None]
     t[:, 0], t[:, -1] = a, bnd
-    b = _force_at_nodes(problem, a, bnd, t)
-    identity = bool(q[0, 0] == 1.0 and not np.any(q[0, 1:]))
-    bg = b if identity else quat_apply_conj(q, b.T).T.copy()
+    parts = problem.parts(_dcm(q))
+    bg = _force_at_nodes(problem, a, bnd, t, parts)
     phi = np.zeros_like(bg)
     half_row = half[None, :, None]
     integrate_t = np.ascontiguousarray(basis.integrate.T)
@@ -437,9 +460,9 @@ def _iterate(
         if sweep == 1:
             tail_check(rhs, scale_rate)
         new, start = integrate(rhs)
-        diff = np.abs(new - phi)
-        change = float(diff.max())
-        scale = float(np.abs(new).max())
+        diff = new - phi
+        change = max(float(diff.max()), -float(diff.min()))
+        scale = max(float(new.max()), -float(new.min()))
         phi = new
         if not (math.isfinite(change) and math.isfinite(scale)) or scale > MAX_GROUP_ANGLE:
             raise _NoContraction
@@ -463,7 +486,7 @@ def _iterate(
     nu = np.sqrt(omega[0] * omega[0] + omega[1] * omega[1] + omega[2] * omega[2]).reshape(w, n)
     phi0 = start.T.copy()
     ang_w, ang_coef, unresolved = _angle_integrals(
-        problem, poly, a, bnd, q, phi0, phi_coef, nu, basis
+        problem, poly, a, bnd, parts, phi0, phi_coef, nu, basis
     )
     ang_start = np.cumsum(ang_w) - ang_w
     return _Group(
@@ -491,7 +514,7 @@ def _angle_integrals(
     poly: _RowPolynomial,
     a: FloatArray,
     bnd: FloatArray,
-    q: FloatArray,
+    parts: FloatArray,
     phi0: FloatArray,
     phi_coef: FloatArray,
     nu: FloatArray,
@@ -507,7 +530,6 @@ def _angle_integrals(
     bad = np.flatnonzero(tails > RESOLUTION * scale)
     if bad.size == 0:
         return total, coef, 0
-    identity = bool(q[0, 0] == 1.0 and not np.any(q[0, 1:]))
     n = basis.n
     width = (n - 1) * 2**ANGLE_LEVELS + 2
     wide = np.zeros((a.size, width))
@@ -517,8 +539,7 @@ def _angle_integrals(
         aa, bb, hh = a[bad], bnd[bad], half[bad]
         t = aa[:, None] + (fine.x[None, :] + 1.0) * hh[:, None]
         t[:, 0], t[:, -1] = aa, bb
-        b = _force_at_nodes(problem, aa, bb, t)
-        bg = b if identity else quat_apply_conj(q, b.T).T
+        bg = _force_at_nodes(problem, aa, bb, t, parts)
         # phi at the fine nodes from the converged window integral (a polynomial of degree n).
         phi = phi0[bad][:, None, :] + hh[:, None, None] * np.einsum(
             "ik,wkj->wij", cheb.chebvander(fine.x, n), phi_coef[bad]
