@@ -12,8 +12,18 @@ import json
 import re
 from typing import Annotated, Any, Literal
 
+import numpy as np
 import orjson
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, ValidationInfo, field_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    ValidationInfo,
+    ValidatorFunctionWrapHandler,
+    WrapValidator,
+    field_validator,
+)
 from pydantic_core import PydanticCustomError
 
 from api_schemas.errors import InvalidRequest
@@ -61,7 +71,26 @@ class _Strict(BaseModel):
     model_config = ConfigDict(strict=True, extra="forbid", allow_inf_nan=False)
 
 
-Samples = Annotated[list[float], Field(min_length=2)]
+def _numbers_fast(value: Any, handler: ValidatorFunctionWrapHandler) -> Any:
+    """A long list of plain finite numbers becomes a float64 array in one numpy call; anything
+    else goes through pydantic's own item-by-item validation, for its exact error locations.
+
+    Hand-written because pydantic validates a 1e6-item ``list[float]`` at about 125 ns an item
+    and the arrays are converted to numpy next anyway; this costs about 40 ns an item. Strictness
+    is kept: only ``float`` and ``int`` items (no ``bool``, no strings) take the fast path.
+    """
+    if isinstance(value, list) and len(value) >= _FAST_ITEMS and set(map(type, value)) <= _NUMBER:
+        array = np.array(value, dtype=np.float64)
+        if np.isfinite(array).all():
+            return array
+    return handler(value)
+
+
+_FAST_ITEMS = 256
+_NUMBER = {float, int}
+Numbers = Annotated[list[float], WrapValidator(_numbers_fast)]
+"""A list of finite numbers (JSON array); held as a float64 array when long."""
+Samples = Annotated[Numbers, Field(min_length=2)]
 Vector3 = Annotated[list[float], Field(min_length=3, max_length=3)]
 
 
@@ -199,7 +228,7 @@ class OutputGrid(_Strict):
 
     t_end_s: float | None = Field(None, gt=0.0, description="Last time of the regular grid, s.")
     step_s: float | None = Field(None, gt=0.0, description="Step of the regular grid, s.")
-    t_s: Annotated[list[float], Field(min_length=1)] | None = Field(
+    t_s: Annotated[Numbers, Field(min_length=1)] | None = Field(
         None, description="Explicit strictly increasing times, s, from 0 on."
     )
 
@@ -273,15 +302,37 @@ class PredictionRequest(_Strict):
 _NUMBER_ARRAY = re.compile(rb"\[[-+0-9.eE,\s]*\]")
 
 
-def _duplicate_key(body: bytes) -> tuple[tuple[str | int, ...], str] | None:
+def _count_keys(tree: Any) -> int:
+    """Keys of every object in ``tree``; a list whose ends are numbers is taken as all numbers
+    (an object hidden inside one is not counted, which can only send the caller to the exact
+    check)."""
+    count = 0
+    stack = [tree]
+    while stack:
+        node = stack.pop()
+        if isinstance(node, dict):
+            count += len(node)
+            stack.extend(node.values())
+        elif isinstance(node, list) and node:
+            if type(node[0]) in _NUMBER and type(node[-1]) in _NUMBER:
+                continue
+            stack.extend(node)
+    return count
+
+
+def _duplicate_key(body: bytes, tree: Any) -> tuple[tuple[str | int, ...], str] | None:
     """The path and name of the first key given twice in one JSON object, or ``None``.
 
     orjson (like most parsers) keeps the last of duplicate keys silently, and no fast parser
-    reports them; so the structure is parsed a second time by the standard library with a
-    hook on every object, after the arrays of numbers (all the bulk of a large body) are
-    collapsed to ``[]``: a few milliseconds even for 1e6 samples. The body is already known
-    to be valid JSON, and collapsing whole arrays keeps it valid.
+    reports them. Every key is followed by one colon, and arrays of numbers hold none: when the
+    body has no more colons than the parsed objects have keys, no key was given twice (the
+    usual case, a few milliseconds even for 1e6 samples). Otherwise (a duplicate, or colons
+    inside strings) the structure is parsed again by the standard library with a hook on every
+    object, after the arrays of numbers are collapsed to ``[]`` (collapsing whole arrays keeps
+    valid JSON valid).
     """
+    if body.count(b":") == _count_keys(tree):
+        return None
     found: list[str] = []
 
     def pairs(items: list[tuple[str, Any]]) -> dict[str, Any]:
@@ -293,10 +344,10 @@ def _duplicate_key(body: bytes) -> tuple[tuple[str | int, ...], str] | None:
         return out
 
     skeleton = _NUMBER_ARRAY.sub(b"[]", body)
-    tree = json.loads(skeleton, object_pairs_hook=pairs)
+    skeleton_tree = json.loads(skeleton, object_pairs_hook=pairs)
     if not found:
         return None
-    return _path_to_duplicate(tree, found[0]), found[0]
+    return _path_to_duplicate(skeleton_tree, found[0]), found[0]
 
 
 def _path_to_duplicate(tree: Any, key: str) -> tuple[str | int, ...]:
@@ -327,7 +378,7 @@ def parse_prediction_request(body: bytes, limits: Limits) -> PredictionRequest:
     except orjson.JSONDecodeError as exc:
         # orjson's message names the position and reason, never the input: safe to return.
         raise InvalidRequest.at(("body",), f"invalid JSON: {exc}", "json_invalid") from None
-    duplicate = _duplicate_key(body)
+    duplicate = _duplicate_key(body, data)
     if duplicate is not None:
         path, key = duplicate
         raise InvalidRequest.at(

@@ -155,7 +155,7 @@ def _scipy_solve_s(request: dict[str, Any], repeat: int) -> tuple[float, core.Dr
 
 def _post(client: httpx.Client, request: dict[str, Any], nudge: int) -> tuple[float, Any]:
     body = copy.deepcopy(request)
-    body["site"]["latitude_deg"] += nudge * 1e-9
+    body["site"]["height_m"] = body["site"].get("height_m", 0.0) + nudge * 1e-6  # g: 3e-13 rel
     data = orjson.dumps(body)
     start = time.perf_counter()
     response = client.post(

@@ -31,6 +31,7 @@ from numpy.typing import NDArray
 
 from core.earth import earth_rate_ned, normal_gravity
 from core.polynomial import compile_polynomial
+from core.quaternion import cross
 from core.types import Method, PlatformModel, SolverName
 
 __all__ = ["WorkEstimate", "estimate_work", "choose_method", "AUTO_MAX_INTERVALS"]
@@ -117,7 +118,7 @@ def _axis_turn(model: PlatformModel, t: FloatArray) -> tuple[float, float]:
     a = _specific_force_ned(model, t, gravity)
     angle = (speed * t)[:, None]
     along = (a @ axis)[:, None] * axis
-    c_in_a = along + np.cos(angle) * (a - along) + np.sin(angle) * np.cross(axis, a)
+    c_in_a = along + np.cos(angle) * (a - along) + np.sin(angle) * cross(axis[None, :], a)
     b = c_in_a @ np.asarray(model.attitude_np, dtype=float)  # C_np0^T C_in A, row-wise
     with np.errstate(all="ignore"):
         omega = compile_polynomial(model.drift)(b)
