@@ -38,10 +38,11 @@ from core.errors import InputError, WorkLimitError
 from core.liouville import (
     liouville_branch_scalar,
     liouville_nu_theta,
+    liouville_nu_theta_into,
     liouville_nu_theta_scalar,
     liouville_singularity,
 )
-from core.model import OutputSeries, Problem, chunks, rotate_by_transpose
+from core.model import OutputSeries, Problem, rotate_by_transpose
 from core.polynomial import PlainPolynomial
 from core.quaternion import cross, quat_apply, quat_from_axis_angle, quat_mul, quat_rotvec
 from core.types import DriftSolution, Interval, Representation
@@ -73,7 +74,7 @@ _REPRESENTATIONS = ("liouville", "elliptic", "auto")
 _ELLIPTIC_AUTO_RATIO = 1e-3  # 'auto': eq. (7) where |p / nu| > this * (|r nu| + |h|)
 
 
-@dataclass
+@dataclass(slots=True)
 class _Law:
     """nu(tau) and theta(tau) on one interval."""
 
@@ -456,7 +457,7 @@ def _check_batches(
         times = times[(times > last) & (times < t_end)]
         hi = float(times[-1]) if times.size else last
         if kinks.size:
-            inside = kinks[(kinks > last) & (kinks <= hi)]
+            inside = _between(kinks, last, hi, right_closed=True)
             if inside.size:
                 times = np.union1d(times, inside)
         if times.size:
@@ -464,8 +465,21 @@ def _check_batches(
             last = hi
         begin += size
         size = min(2 * size, _MAX_BATCH)
-    tail = kinks[(kinks > last) & (kinks < t_end)] if kinks.size else kinks
-    yield np.append(tail, t_end)
+    # The kinks after the last grid point come in bounded batches too, then the end.
+    while kinks.size:
+        tail = _between(kinks, last, t_end, right_closed=False)[:_MAX_BATCH]
+        if not tail.size:
+            break
+        yield tail
+        last = float(tail[-1])
+    yield np.array([t_end])
+
+
+def _between(sorted_times: FloatArray, lo: float, hi: float, *, right_closed: bool) -> FloatArray:
+    """The times in ``(lo, hi]`` (or ``(lo, hi)``) of a sorted array, by bisection."""
+    i = int(np.searchsorted(sorted_times, lo, side="right"))
+    j = int(np.searchsorted(sorted_times, hi, side="right" if right_closed else "left"))
+    return sorted_times[i:j]
 
 
 def _end_of_interval(
@@ -566,6 +580,43 @@ def _predict_end(g: list[float], nu0: float, tolerance: float) -> tuple[float, f
     return tau, max(0.5, min(4.0, expo))
 
 
+def _next_probe(
+    lo: float,
+    m_lo: float,
+    hi: float,
+    m_hi: float,
+    expo: float,
+    target: float,
+    scale: float,
+    span: float,
+    min_len: float,
+) -> float | None:
+    """The next probe of :func:`_lean_end`, or ``None`` once the end is located.
+
+    Bracketed (a failed check at ``hi``): log-log interpolation between the last passing and
+    the first failing check, kept 5 % inside the bracket. Not yet: extrapolation from the last
+    passing check with the observed exponent, at most ``_GROWTH`` times as far (or to the
+    model's prediction ``scale``) and never past ``span``.
+    """
+    if hi < math.inf:
+        if lo == 0.0 and hi <= min_len:
+            return None
+        if hi - lo <= 1e-3 * hi or math.nextafter(lo, math.inf) >= hi:
+            return None
+        if lo > 0.0 and m_lo > 0.0 and math.isfinite(m_hi) and m_hi > m_lo:
+            frac = math.log(target / m_lo) / math.log(m_hi / m_lo)
+            nxt = lo * (hi / lo) ** frac
+        elif math.isfinite(m_hi) and m_hi > 0.0:
+            nxt = hi * (target / m_hi) ** (1.0 / expo)
+        else:
+            nxt = 0.5 * (lo + hi)
+        width = hi - lo
+        return min(max(nxt, lo + 0.05 * width), hi - 0.05 * width)
+    nxt = lo * (target / m_lo) ** (1.0 / expo) if m_lo > 0.0 else _GROWTH * lo
+    nxt = min(nxt, max(_GROWTH * lo, scale), span)
+    return max(nxt, min(1.01 * lo, span))
+
+
 def _lean_end(
     check: Callable[[float], float],
     t_k: float,
@@ -579,28 +630,51 @@ def _lean_end(
 ) -> float | None:
     """End of the interval by confirmed prediction; ``None`` if it reaches ``t_cap``.
 
-    Returns a time whose check passed (or ``t_k`` if none did), below every failed check.
+    ``guess`` is the Taylor model's end and exponent (:func:`_predict_end`). Returns a time
+    whose check passed (or ``t_k`` if none did), below every failed check: probes and every
+    kink on the way are checked in order of the search, the end is the last passing one.
     """
     span = t_cap - t_k
-    kink_tau = (kinks[(kinks > t_k) & (kinks < t_cap)] - t_k).tolist() if kinks.size else []
-    ki = 0
+    if kinks.size:
+        ki = int(np.searchsorted(kinks, t_k, side="right"))
+        k_end = int(np.searchsorted(kinks, t_cap, side="left"))
+    else:
+        ki = k_end = 0
     lo, m_lo = 0.0, 0.0  # the last passing check (tau, miss)
     hi, m_hi = math.inf, math.inf  # the first failing one
-    passes = [0.0]
     tau_p, expo = guess
     target = (1.0 - 0.5 * _END_SLACK) * tolerance
+    accept = (1.0 - _END_SLACK) * tolerance
     # The first probe aims inside the tolerance by half the slack, so that an accurate model
     # ends the interval with this one check.
     tau_p *= (target / tolerance) ** (1.0 / expo)
     scale = min(tau_p, span) if tau_p > 0.0 else span
-    tau = scale
-    last: tuple[float, float] | None = None  # previous probe, for the secant exponent
-    for _ in range(_MAX_PROBES):
+    if ki == k_end and not scale > gap:
+        # Fast path, the usual case: no kink on the way and the probe within the model's
+        # range; one passing check near the tolerance (or at the cap) ends the interval.
+        budget.spend(1)
+        m = check(t_k + scale)
+        if m <= tolerance:
+            if scale >= span:
+                return None
+            if m >= accept:
+                return t_k + scale
+            lo, m_lo = scale, m
+        else:
+            hi, m_hi = scale, m
+        last: tuple[float, float] | None = (scale, m)
+        passes = [0.0, lo] if lo > 0.0 else [0.0]
+        tau: float | None = _next_probe(lo, m_lo, hi, m_hi, expo, target, scale, span, min_len)
+    else:
+        last, passes, tau = None, [0.0], scale
+    probes = 1
+    while tau is not None and probes < _MAX_PROBES:
+        probes += 1
         # Every kink below the probe is checked first (in order): the law's derivatives stop
         # being valid there.
         failed_kink = False
-        while ki < len(kink_tau) and kink_tau[ki] < tau:
-            tk = kink_tau[ki]
+        while ki < k_end and float(kinks[ki]) - t_k < tau:
+            tk = float(kinks[ki]) - t_k
             budget.spend(1)
             m = check(t_k + tk)
             if m > tolerance:
@@ -615,9 +689,7 @@ def _lean_end(
             if m <= tolerance:
                 lo, m_lo = tau, m
                 passes.append(tau)
-                if tau >= span:
-                    break
-                if m >= (1.0 - _END_SLACK) * tolerance:
+                if tau >= span or m >= accept:
                     break
             else:
                 hi, m_hi = tau, m
@@ -626,26 +698,7 @@ def _lean_end(
                 if math.isfinite(observed):
                     expo = max(0.5, min(4.0, observed))
             last = (tau, m)
-        # Next probe.
-        if hi < math.inf:
-            if lo == 0.0 and hi <= min_len:
-                break
-            if hi - lo <= 1e-3 * hi or math.nextafter(lo, math.inf) >= hi:
-                break
-            if lo > 0.0 and m_lo > 0.0 and math.isfinite(m_hi) and m_hi > m_lo:
-                frac = math.log(target / m_lo) / math.log(m_hi / m_lo)
-                nxt = lo * (hi / lo) ** frac
-            elif math.isfinite(m_hi) and m_hi > 0.0:
-                nxt = hi * (target / m_hi) ** (1.0 / expo)
-            else:
-                nxt = 0.5 * (lo + hi)
-            width = hi - lo
-            nxt = min(max(nxt, lo + 0.05 * width), hi - 0.05 * width)
-        else:
-            nxt = lo * (target / m_lo) ** (1.0 / expo) if m_lo > 0.0 else _GROWTH * lo
-            nxt = min(nxt, max(_GROWTH * lo, scale), span)
-            nxt = max(nxt, min(1.01 * lo, span))
-        tau = nxt
+        tau = _next_probe(lo, m_lo, hi, m_hi, expo, target, scale, span, min_len)
     end = lo
     # Gap filling: where passing checks are far apart against the pace at which the axis can
     # turn, the Taylor model is out of its range: check in between, end before a failure.
@@ -655,9 +708,8 @@ def _lean_end(
             if b - a > gap:
                 n = math.ceil((b - a) / gap)
                 for i in range(1, n):
-                    tau_i = a + (b - a) * i / n
                     budget.spend(1)
-                    if check(t_k + tau_i) > tolerance:
+                    if check(t_k + a + (b - a) * i / n) > tolerance:
                         return t_k + a + (b - a) * (i - 1) / n
     if end >= span:
         return None
@@ -847,7 +899,8 @@ def _parts_or(problem: Problem, parts: FloatArray | None, e: tuple[float, ...]) 
     return parts if parts is not None else problem.parts(np.array(e).reshape(3, 3))
 
 
-_SAMPLE_BLOCK = 512  # points of one interval sampled at once (bounds the temporaries)
+_SAMPLE_BLOCK = 1024  # points of one interval sampled at once (bounds the temporaries)
+_ACROSS_BLOCK = 256  # points sampled at once across intervals (their constants are gathered)
 _PER_INTERVAL_LIMIT = 64  # intervals with output points, up to which they are sampled one by one
 
 
@@ -869,19 +922,6 @@ def _interval_constants(
     d = [e[0] * cx + e[1] * cy + e[2] * cz, e[3] * cx + e[4] * cy + e[5] * cz]
     d.append(e[6] * cx + e[7] * cy + e[8] * cz)
     return np.array(q_k), np.array(p_k), np.asarray(c_np0 @ np.array(d))
-
-
-def _rotvec_of(w: FloatArray, v: FloatArray) -> FloatArray:
-    """Rotation vectors (n, 3) of quaternions ``(w, v)``, angle in [0, pi] (as
-    :func:`core.quaternion.quat_rotvec`)."""
-    s = np.sqrt(np.einsum("ij,ij->i", v, v))
-    aw = np.abs(w)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        scale = np.where(
-            s > 1e-8, 2.0 * np.arctan2(s, aw) / s, 2.0 / aw * (1.0 - (s / aw) ** 2 / 3.0)
-        )
-    scale = np.copysign(scale, w)
-    return np.asarray(v * scale[:, None])
 
 
 def _sample(
@@ -936,37 +976,38 @@ def _sample(
         sel = slice(first, last + 1)
         counts = [min(highs[i], block_hi) - max(lows[i], block_lo) for i in range(first, last + 1)]
         part = slice(block_lo, block_hi)
+        # The output arrays are the working space: nu and theta go straight into out.nu and
+        # out.angle, the quaternion's vector part into out.phi, then each is finished in place.
+        nu, theta, phi = out.nu[part], out.angle[part], out.phi[part]
         if first == last:
             tau = t_s[part] - t0[first]
             if liouville:
-                nu, theta = liouville_nu_theta(
-                    float(nu0[first]), float(alpha[first]), float(c0[first]), tau
+                liouville_nu_theta_into(
+                    float(nu0[first]), float(alpha[first]), float(c0[first]), tau, nu, theta
                 )
             else:
-                nu, theta = laws[busy[first]].nu_theta(tau)
-            angle = theta + a0[first]
+                nu[:], theta[:] = laws[busy[first]].nu_theta(tau)
         else:
             tau = t_s[part] - np.repeat(t0[sel], counts)
             if liouville:
-                nu, theta = liouville_nu_theta(
+                liouville_nu_theta_into(
                     np.repeat(nu0[sel], counts),
                     np.repeat(alpha[sel], counts),
                     np.repeat(c0[sel], counts),
                     tau,
+                    nu,
+                    theta,
                 )
             else:
-                nu, theta = np.empty(tau.size), np.empty(tau.size)
                 at = 0
                 for i, n in zip(range(first, last + 1), counts, strict=True):
-                    nu[at : at + n], theta[at : at + n] = laws[busy[i]].nu_theta(tau[at : at + n])
+                    span = slice(at, at + n)
+                    nu[span], theta[span] = laws[busy[i]].nu_theta(tau[span])
                     at += n
-            angle = theta + np.repeat(a0[sel], counts)
-        out.nu[part] = nu
-        out.angle[part] = angle
-        half = 0.5 * theta
-        ch, sh = np.cos(half), np.sin(half)
-        w = np.empty(tau.size)
-        v = np.empty((tau.size, 3))
+        half = np.multiply(theta, 0.5, out=tau)  # tau is no longer needed
+        ch = np.cos(half)
+        sh = np.sin(half, out=half)
+        w = np.empty(ch.size)
         at = 0
         for i, n in zip(range(first, last + 1), counts, strict=True):
             q_k, p_k, direction = consts[i]
@@ -976,13 +1017,35 @@ def _sample(
             np.multiply(nu_col, intervals[busy[i]].axis, out=out.omega_p[grid])
             np.multiply(nu_col, direction, out=out.omega_i[grid])
             w[span] = ch[span] * q_k[0] + sh[span] * p_k[0]
-            np.multiply(ch[span, None], q_k[1:], out=v[span])
-            v[span] += sh[span, None] * p_k[1:]
+            np.multiply(ch[span, None], q_k[1:], out=phi[span])
+            phi[span] += sh[span, None] * p_k[1:]
             at += n
-        out.phi[part] = _rotvec_of(w, v)
+        _rotvec_in_place(w, phi)
+        if first == last:
+            theta += a0[first]
+        else:
+            theta += np.repeat(a0[sel], counts)
     return out.solution(
         "analytic", t_s, problem, {"intervals": float(len(intervals))}, tuple(intervals)
     )
+
+
+def _rotvec_in_place(w: FloatArray, v: FloatArray) -> None:
+    """Turn the vector parts ``v`` (n, 3) of quaternions ``(w, v)`` into rotation vectors, angle
+    in [0, pi] (as :func:`core.quaternion.quat_rotvec`); ``w`` is overwritten."""
+    s = np.sqrt(np.einsum("ij,ij->i", v, v))
+    sign = np.copysign(1.0, w)
+    aw = np.abs(w, out=w)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        small = s <= 1e-8
+        scale = np.arctan2(s, aw)
+        scale *= 2.0
+        scale /= s
+        if np.any(small):
+            ratio = s[small] / aw[small]
+            scale[small] = 2.0 / aw[small] * (1.0 - ratio * ratio / 3.0)
+    scale *= sign
+    v *= scale[:, None]
 
 
 def _sample_across(
@@ -1003,7 +1066,8 @@ def _sample_across(
     elliptic = np.array([law.elliptic is not None for law in laws])
     q_start = np.array(quats)
     angle_start = np.array(angles0)
-    for part in chunks(0, t_s.size):
+    for lo in range(0, t_s.size, _ACROSS_BLOCK):
+        part = slice(lo, min(lo + _ACROSS_BLOCK, t_s.size))
         t = t_s[part]
         idx = np.clip(np.searchsorted(start, t, side="right") - 1, 0, start.size - 1)
         tau = t - start[idx]

@@ -33,6 +33,7 @@ __all__ = [
     "liouville_singularity",
     "liouville_branch",
     "liouville_branch_scalar",
+    "liouville_nu_theta_into",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -278,3 +279,40 @@ def liouville_branch_scalar(
         c2 = t0 + 0.5 * math.log(ratio) / k if 0.0 < ratio < math.inf else None
         return ("ch" if c0 < 0.0 else "sh"), c1, c2
     return "sin", c1, t0 + math.atan2(k, alpha) / k
+
+
+def liouville_nu_theta_into(
+    nu0: FloatArray | float,
+    alpha: FloatArray | float,
+    c0: FloatArray | float,
+    tau: FloatArray,
+    nu_out: FloatArray,
+    theta_out: FloatArray,
+) -> None:
+    """:func:`liouville_nu_theta` written into ``nu_out`` and ``theta_out`` (shaped like ``tau``).
+
+    In the physical regime (``|q tau^2| < 0.1`` everywhere) the series is summed in place, with
+    two temporaries the size of ``tau``; elsewhere it falls back to the general function.
+    """
+    q = alpha * alpha - 0.5 * c0 * nu0
+    x = q * tau * tau
+    x_max = float(np.max(np.abs(x))) if x.size else 0.0
+    if not x_max < _SERIES_LIMIT:
+        nu_out[...], theta_out[...] = liouville_nu_theta(nu0, alpha, c0, tau)
+        return
+    terms = _series_terms(x_max)
+    c_sum = np.full(tau.shape, _C_COEF[-terms])
+    s_sum = theta_out
+    s_sum.fill(_S_COEF[-terms])
+    for cc, sc in zip(_C_COEF[1 - terms :], _S_COEF[1 - terms :], strict=True):
+        c_sum *= x
+        c_sum += cc
+        s_sum *= x
+        s_sum += sc
+    s_sum *= tau  # S
+    np.multiply(alpha, s_sum, out=x)
+    c_sum -= x  # s = C - alpha S
+    np.multiply(c_sum, c_sum, out=x)
+    np.divide(nu0, x, out=nu_out)  # nu = nu0 / s^2
+    s_sum *= nu0
+    s_sum /= c_sum  # theta = nu0 S / s
