@@ -88,47 +88,50 @@ def main() -> None:
     print(f"{'case':34s} {'ivs':>4s} {'chk':>4s} {'us/iv':>7s} {'loop':>6s} {'solver x':>9s}"
           f" {'predict x':>9s} {'dev %':>6s} {'mem x':>6s} {'out/peak a, r':>14s}")  # fmt: skip
     for name, (model, t, tol) in cases().items():
-        problem = compile_model(model)
-        sol = analytic.solve_analytic(problem, t, tolerance=tol)
-        ref = solve_reference(problem, t)
-        dev = float(
-            np.max(np.abs(sol.omega_platform_rad_s - ref.omega_platform_rad_s))
-            / np.max(ref.nu_rad_s)
-        )
-        held: dict[str, tuple[Any, ...]] = {}
-        real_sample = analytic._sample
+        run_case(name, model, t, tol)
 
-        def keep(*args: Any) -> Any:
-            held["args"] = args
-            return real_sample(*args)
 
-        analytic._sample = keep  # type: ignore[assignment]
-        analytic.solve_analytic(problem, t, tolerance=tol)
-        analytic._sample = real_sample  # type: ignore[assignment]
+def run_case(name: str, model: core.PlatformModel, t: np.ndarray, tol: float) -> None:
+    problem = compile_model(model)
+    sol = analytic.solve_analytic(problem, t, tolerance=tol)
+    ref = solve_reference(problem, t)
+    dev = float(
+        np.max(np.abs(sol.omega_platform_rad_s - ref.omega_platform_rad_s)) / np.max(ref.nu_rad_s)
+    )
+    held: dict[str, tuple[Any, ...]] = {}
+    real_sample = analytic._sample
 
-        ta, ts, tr, pa, pr = [], [], [], [], []
-        for _ in range(5):  # interleaved, so that both see the same machine load
-            ta.append(best(lambda: analytic.solve_analytic(problem, t, tolerance=tol), 3, 5))
-            ts.append(best(lambda: real_sample(*held["args"]), 3, 5))
-            tr.append(best(lambda: solve_reference(problem, t), 1, 1))
-            pa.append(best(lambda: core.predict(model, t, "analytic", tolerance=tol), 3, 5))
-            pr.append(best(lambda: core.predict(model, t, "numerical"), 1, 1))
-        t_a, t_s, t_r = min(ta), min(ts), min(tr)
-        n = len(sol.intervals)
-        mem_a = peak(lambda: analytic.solve_analytic(problem, t, tolerance=tol))
-        mem_r = peak(lambda: solve_reference(problem, t))
-        outputs = 11 * 8 * t.size
-        print(
-            f"{name:34s} {n:4d} {int(sol.stats['checks']):4d} {t_a / n * 1e6:7.1f}"
-            f" {(t_a - t_s) / n * 1e6:6.1f} {t_r / t_a:9.1f} {min(pr) / min(pa):9.1f}"
-            f" {dev * 100:6.3f} {mem_r / mem_a:6.2f}"
-            f" {outputs / mem_a * 100:5.0f}%, {outputs / mem_r * 100:3.0f}%"
-        )
-        print(
-            f"{'':34s} analytic {t_a * 1e6:.0f} us (sampling {t_s * 1e6:.0f} us),"
-            f" reference {t_r * 1e6:.0f} us; peaks {mem_a / 1e3:.0f} kB / {mem_r / 1e3:.0f} kB,"
-            f" outputs {outputs / 1e3:.0f} kB"
-        )
+    def keep(*args: Any) -> Any:
+        held["args"] = args
+        return real_sample(*args)
+
+    setattr(analytic, "_sample", keep)  # noqa: B010
+    analytic.solve_analytic(problem, t, tolerance=tol)
+    setattr(analytic, "_sample", real_sample)  # noqa: B010
+
+    ta, ts, tr, pa, pr = [], [], [], [], []
+    for _ in range(5):  # interleaved, so that both see the same machine load
+        ta.append(best(lambda: analytic.solve_analytic(problem, t, tolerance=tol), 3, 5))
+        ts.append(best(lambda: real_sample(*held["args"]), 3, 5))
+        tr.append(best(lambda: solve_reference(problem, t), 1, 1))
+        pa.append(best(lambda: core.predict(model, t, "analytic", tolerance=tol), 3, 5))
+        pr.append(best(lambda: core.predict(model, t, "numerical"), 1, 1))
+    t_a, t_s, t_r = min(ta), min(ts), min(tr)
+    n = len(sol.intervals)
+    mem_a = peak(lambda: analytic.solve_analytic(problem, t, tolerance=tol))
+    mem_r = peak(lambda: solve_reference(problem, t))
+    outputs = 11 * 8 * t.size
+    print(
+        f"{name:34s} {n:4d} {int(sol.stats['checks']):4d} {t_a / n * 1e6:7.1f}"
+        f" {(t_a - t_s) / n * 1e6:6.1f} {t_r / t_a:9.1f} {min(pr) / min(pa):9.1f}"
+        f" {dev * 100:6.3f} {mem_r / mem_a:6.2f}"
+        f" {outputs / mem_a * 100:5.0f}%, {outputs / mem_r * 100:3.0f}%"
+    )
+    print(
+        f"{'':34s} analytic {t_a * 1e6:.0f} us (sampling {t_s * 1e6:.0f} us),"
+        f" reference {t_r * 1e6:.0f} us; peaks {mem_a / 1e3:.0f} kB / {mem_r / 1e3:.0f} kB,"
+        f" outputs {outputs / 1e3:.0f} kB"
+    )
 
 
 if __name__ == "__main__":

@@ -605,14 +605,14 @@ def _next_probe(
             return None
         if lo > 0.0 and m_lo > 0.0 and math.isfinite(m_hi) and m_hi > m_lo:
             frac = math.log(target / m_lo) / math.log(m_hi / m_lo)
-            nxt = lo * (hi / lo) ** frac
+            nxt = lo * float((hi / lo) ** frac)
         elif math.isfinite(m_hi) and m_hi > 0.0:
-            nxt = hi * (target / m_hi) ** (1.0 / expo)
+            nxt = hi * float((target / m_hi) ** (1.0 / expo))
         else:
             nxt = 0.5 * (lo + hi)
         width = hi - lo
         return min(max(nxt, lo + 0.05 * width), hi - 0.05 * width)
-    nxt = lo * (target / m_lo) ** (1.0 / expo) if m_lo > 0.0 else _GROWTH * lo
+    nxt = lo * float((target / m_lo) ** (1.0 / expo)) if m_lo > 0.0 else _GROWTH * lo
     nxt = min(nxt, max(_GROWTH * lo, scale), span)
     return max(nxt, min(1.01 * lo, span))
 
