@@ -362,6 +362,32 @@ def _force_at_nodes(
     return np.asarray(out)
 
 
+def _force_at_times(problem: Problem, t: FloatArray) -> FloatArray:
+    """``b(t)`` (m, 3) as :meth:`Problem.b` (a step history takes the value after a jump at
+    ``t``), without copying the history's columns on every call."""
+    hist = problem.history
+    if hist.kind in ("static", "cubic"):
+        return problem.b(t)
+    knots = hist.t_s
+    v = hist.values
+    if hist.kind == "previous":
+        acc = v[np.clip(np.searchsorted(knots, t, side="right") - 1, 0, knots.size - 1)]
+    else:
+        seg = np.clip(np.searchsorted(knots, t, side="right") - 1, 0, knots.size - 2)
+        w = ((t - knots[seg]) / (knots[seg + 1] - knots[seg]))[:, None]
+        acc = v[seg] + w * (v[seg + 1] - v[seg])
+        acc = np.where(
+            (t >= knots[-1])[:, None], v[-1], np.where((t <= knots[0])[:, None], v[0], acc)
+        )
+    parts = problem.n_parts
+    a = problem.rate_rad_s * t
+    return np.asarray(
+        acc @ parts[0].T
+        + np.cos(a)[:, None] * (acc @ parts[1].T)
+        + np.sin(a)[:, None] * (acc @ parts[2].T)
+    )
+
+
 @dataclass
 class _Group:
     """A converged group: per-window integral coefficients and its end state."""
@@ -369,7 +395,7 @@ class _Group:
     edges: FloatArray
     phi0: FloatArray  # (w, 3) phi at each window start (relative to the group's Q)
     ang0: FloatArray  # (w,) rotation angle at each window start (relative to the group)
-    phi_coef: FloatArray  # (w, n + 1, 3) Chebyshev coefficients of the window integral / half
+    phi_coef: FloatArray  # (3, w, n + 1) Chebyshev coefficients of the window integral / half
     ang_coef: FloatArray  # (w, n + 1)
     phi_end: FloatArray  # (3,)
     ang_end: float
@@ -456,9 +482,6 @@ def _iterate(
             rhs = omega + 0.5 * pxw
             if second:
                 rhs += sc * _cross_rows(phi, pxw)  # Bortz
-        scale_rate = float(np.max(np.abs(omega))) if omega.size else 0.0
-        if sweep == 1:
-            tail_check(rhs, scale_rate)
         new, start = integrate(rhs)
         diff = new - phi
         change = max(float(diff.max()), -float(diff.min()))
@@ -481,13 +504,10 @@ def _iterate(
         prev = change
     else:
         raise _NoContraction
-    tail_check(rhs, scale_rate)
-    phi_coef = np.transpose(rhs.reshape(3, w, n) @ basis.int_coef.T, (1, 2, 0))  # (w, n+1, 3)
-    nu = np.sqrt(omega[0] * omega[0] + omega[1] * omega[1] + omega[2] * omega[2]).reshape(w, n)
+    tail_check(rhs, max(float(omega.max()), -float(omega.min())))
+    phi_coef = rhs.reshape(3, w, n) @ basis.int_coef.T  # (3, w, n + 1)
     phi0 = start.T.copy()
-    ang_w, ang_coef, unresolved = _angle_integrals(
-        problem, poly, a, bnd, parts, phi0, phi_coef, nu, basis
-    )
+    ang_w, ang_coef, unresolved = _angle_integrals(omega, half, basis)
     ang_start = np.cumsum(ang_w) - ang_w
     return _Group(
         edges=edges,
@@ -506,23 +526,19 @@ def _iterate(
 ANGLE_LEVELS = 3
 """The rotation angle integrates ``nu = |omega|``, which is not a polynomial where ``omega``
 is: a window whose ``nu`` is not resolved by its nodes is resampled on nested Lobatto grids
-of ``(n - 1) 2^l + 1`` nodes, ``l`` up to this, from the converged attitude."""
+of ``(n - 1) 2^l + 1`` nodes, ``l`` up to this, from the (resolved) interpolant of ``omega``."""
 
 
 def _angle_integrals(
-    problem: Problem,
-    poly: _RowPolynomial,
-    a: FloatArray,
-    bnd: FloatArray,
-    parts: FloatArray,
-    phi0: FloatArray,
-    phi_coef: FloatArray,
-    nu: FloatArray,
-    basis: _Basis,
+    omega: FloatArray, half: FloatArray, basis: _Basis
 ) -> tuple[FloatArray, FloatArray, int]:
-    """Integral of ``nu`` over each window (w,), Chebyshev coefficients of its running
-    integral over ``[-1, 1]`` (w, k), and the count of windows left unresolved."""
-    half = 0.5 * (bnd - a)
+    """Integral of ``nu = |omega|`` over each window (w,), Chebyshev coefficients of its
+    running integral over ``[-1, 1]`` (w, k), and the count of windows left unresolved.
+
+    ``omega`` is component-major (3, w * n) at the window nodes.
+    """
+    w, n = half.size, basis.n
+    nu = np.sqrt(omega[0] * omega[0] + omega[1] * omega[1] + omega[2] * omega[2]).reshape(w, n)
     scale = float(nu.max()) if nu.size else 0.0
     coef = nu @ basis.int_coef.T
     total = (nu @ basis.integrate[-1]) * half
@@ -530,27 +546,17 @@ def _angle_integrals(
     bad = np.flatnonzero(tails > RESOLUTION * scale)
     if bad.size == 0:
         return total, coef, 0
-    n = basis.n
     width = (n - 1) * 2**ANGLE_LEVELS + 2
-    wide = np.zeros((a.size, width))
+    wide = np.zeros((w, width))
     wide[:, : n + 1] = coef
+    om3 = omega.reshape(3, w, n)
+    vinv = np.linalg.inv(cheb.chebvander(basis.x, n - 1))
     for level in range(1, ANGLE_LEVELS + 1):
         fine = _basis((n - 1) * 2**level + 1)
-        aa, bb, hh = a[bad], bnd[bad], half[bad]
-        t = aa[:, None] + (fine.x[None, :] + 1.0) * hh[:, None]
-        t[:, 0], t[:, -1] = aa, bb
-        bg = _force_at_nodes(problem, aa, bb, t, parts)
-        # phi at the fine nodes from the converged window integral (a polynomial of degree n).
-        phi = phi0[bad][:, None, :] + hh[:, None, None] * np.einsum(
-            "ik,wkj->wij", cheb.chebvander(fine.x, n), phi_coef[bad]
-        )
-        phi_r = np.ascontiguousarray(np.transpose(phi, (2, 0, 1)).reshape(3, -1))
-        th2 = phi_r[0] * phi_r[0] + phi_r[1] * phi_r[1] + phi_r[2] * phi_r[2]
-        sa, sb, _ = _rotation_coefficients(th2)
-        pxv = _cross_rows(phi_r, bg)
-        omega = poly(bg - sa * pxv + sb * _cross_rows(phi_r, pxv))
-        nu_f = np.sqrt(omega[0] ** 2 + omega[1] ** 2 + omega[2] ** 2).reshape(bad.size, -1)
-        total[bad] = (nu_f @ fine.integrate[-1]) * hh
+        interp = (cheb.chebvander(fine.x, n - 1) @ vinv).T  # (n, fine.n)
+        om_f = om3[:, bad] @ interp  # (3, bad, fine.n)
+        nu_f = np.sqrt(om_f[0] ** 2 + om_f[1] ** 2 + om_f[2] ** 2)
+        total[bad] = (nu_f @ fine.integrate[-1]) * half[bad]
         wide[bad] = 0.0
         wide[bad, : fine.n + 1] = nu_f @ fine.int_coef.T
         tails = _tail_estimate((nu_f @ fine.tail.T)[None])
@@ -609,14 +615,14 @@ def _fill(
             tk = cheb.chebvander(x, basis.n)  # (m, n + 1)
             half = 0.5 * h
             phi = group.phi0[win] + half[:, None] * np.einsum(
-                "mk,mkj->mj", tk, group.phi_coef[win]
+                "mk,jmk->mj", tk, group.phi_coef[:, win]
             )
             tk = cheb.chebvander(x, group.ang_coef.shape[1] - 1)
             ang = ang_base + group.ang0[win] + half * np.einsum("mk,mk->m", tk, group.ang_coef[win])
         qt = _quat_from_rotvec(phi)
         if not identity:
             qt = quat_mul(q, qt)
-        b = problem.b(tt)
+        b = _force_at_times(problem, tt)
         omega_p = problem.polynomial(quat_apply_conj(qt, b))
         out.omega_p[part] = omega_p
         out.nu[part] = np.linalg.norm(omega_p, axis=1)
