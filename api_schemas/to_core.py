@@ -7,6 +7,7 @@ rules of the contract are checked; the core checks its own preconditions again.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -19,7 +20,7 @@ from api_schemas.errors import InvalidRequest
 from api_schemas.limits import Limits
 from api_schemas.request import PredictionRequest
 from api_schemas.units import M_S2_PER_ACCELERATION_UNIT, RAD_S_PER_RATE_UNIT
-from core.types import Method, Representation
+from core.types import Method, Representation, SolverName
 
 __all__ = [
     "CoreRequest",
@@ -41,10 +42,11 @@ FloatArray = NDArray[np.float64]
 class CoreRequest:
     """A validated request in core terms, with its cache key and its up-front work estimate.
 
-    ``method`` is as requested (``auto`` is resolved by the core when it runs, from the same
-    estimate: ``estimated_method`` says which solver that will be). ``estimated_cost_s`` is
-    the estimated CPU time of the solve (``compare`` included), what admission control sorts
-    and bounds requests by. ``notes`` are what was done to the request as written.
+    ``method`` is as requested; ``solver`` is the one that will run (``auto`` resolved by the
+    work estimate). ``estimated_cost_s`` is the estimated CPU time of the solve (``compare``
+    included), what admission control sorts and bounds requests by. Both are computed on first
+    use (a cache hit never needs them) and then travel with the request when it is pickled to
+    a worker. ``notes`` are what was done to the request as written.
     """
 
     key: str
@@ -54,9 +56,19 @@ class CoreRequest:
     tolerance: float
     representation: Representation
     compare: bool
-    estimated_method: str = ""
-    estimated_cost_s: float = 0.0
     notes: tuple[str, ...] = ()
+
+    @functools.cached_property
+    def estimate(self) -> core.WorkEstimate:
+        return core.estimate_work(self.model, self.t_s, self.method, self.tolerance, self.compare)
+
+    @property
+    def solver(self) -> SolverName:
+        return self.estimate.method
+
+    @property
+    def estimated_cost_s(self) -> float:
+        return self.estimate.seconds
 
 
 def output_grid(t_end_s: float, step_s: float, max_points: int) -> FloatArray:
@@ -283,7 +295,6 @@ def to_core_request(req: PredictionRequest, limits: Limits) -> CoreRequest:
         gravity_m_s2=gravity,
         earth_rate_rad_s=req.earth_rate_rad_s,
     )
-    estimate = core.estimate_work(model, t_out, req.method, req.tolerance, req.compare)
     # Tolerance and representation change the answer only where the analytic method may run.
     analytic_used = req.method in ("analytic", "auto") or req.compare
     canonical = {
@@ -316,7 +327,5 @@ def to_core_request(req: PredictionRequest, limits: Limits) -> CoreRequest:
         tolerance=req.tolerance,
         representation=req.representation,
         compare=req.compare,
-        estimated_method=estimate.method,
-        estimated_cost_s=estimate.seconds,
         notes=tuple(notes),
     )

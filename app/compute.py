@@ -117,7 +117,7 @@ def _solve(request: CoreRequest) -> tuple[bytes, str, int | None]:
         comparison = core.compare(
             request.model,
             request.t_s,
-            request.method,
+            request.solver,
             tolerance=request.tolerance,
             representation=request.representation,
         )
@@ -126,7 +126,7 @@ def _solve(request: CoreRequest) -> tuple[bytes, str, int | None]:
         solution = core.predict(
             request.model,
             request.t_s,
-            request.method,
+            request.solver,
             tolerance=request.tolerance,
             representation=request.representation,
         )
