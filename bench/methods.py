@@ -165,7 +165,7 @@ def _post(client: httpx.Client, request: dict[str, Any], nudge: int) -> tuple[fl
     return elapsed, response
 
 
-def _deviation(doc: dict[str, Any], ref: core.DriftSolution) -> float:
+def _deviation(doc: dict[str, Any], ref: core.DriftSolution) -> float:  # of max nu
     omega = np.stack([np.asarray(doc["omega_platform_rad_s"][k]) for k in "xyz"], 1)
     return float(np.max(np.abs(omega - ref.omega_platform_rad_s)) / np.max(ref.nu_rad_s))
 
@@ -189,9 +189,17 @@ def main() -> None:
                 f"{'deviation':>10} note"
             )
             for name, request in selected.items():
-                solve_s, ref = _scipy_solve_s(request, 1 if name == "history_1e6" else args.repeat)
-                print(f"{name:16} {'scipy':10} {'DOP853':10} {solve_s:10.4f} {1.0:9.3f}")
-                for method in ("default", "analytic", "picard", "numerical"):
+                methods = ["default", "analytic", "picard", "numerical"]
+                if name == "history_1e6":
+                    # DOP853 restarts at each of the 1e6 kinks (an hour here): the target is
+                    # absolute (< 2 s), and picard is checked against itself at a 10x finer grid.
+                    solve_s, ref = math.nan, None
+                    methods = ["default", "picard"]
+                    print(f"{name:16} {'scipy':10} {'DOP853':10} {'(skipped: 1e6 restarts)':>20}")
+                else:
+                    solve_s, ref = _scipy_solve_s(request, args.repeat)
+                    print(f"{name:16} {'scipy':10} {'DOP853':10} {solve_s:10.4f} {1.0:9.3f}")
+                for method in methods:
                     if args.skip_slow and method == "analytic" and "acceleration" in request:
                         continue
                     req = copy.deepcopy(request)
@@ -215,7 +223,8 @@ def main() -> None:
                     note = f"{intervals} intervals" if intervals else ""
                     print(
                         f"{name:16} {method:10} {doc['method']:10} {best:10.4f} "
-                        f"{best / solve_s:9.4f} {_deviation(doc, ref):10.2e} {note}"
+                        f"{best / solve_s:9.4f} "
+                        f"{_deviation(doc, ref) if ref is not None else math.nan:10.2e} {note}"
                     )
     finally:
         server.send_signal(signal.SIGTERM)
