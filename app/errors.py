@@ -17,6 +17,7 @@ from starlette.responses import Response
 
 from api_schemas import PROBLEM_MEDIA_TYPE, PROBLEM_TYPES, FieldError, InvalidRequest
 from app.compute import ComputeFailure
+from app.metrics import REQUESTS_SHED
 from app.workers import ComputeTimeout, Overloaded, PoolStopped, WorkerDied
 
 __all__ = ["ProblemException", "problem_response", "install_error_handlers"]
@@ -131,12 +132,14 @@ async def _on_compute_error(request: Request, exc: Exception) -> Response:
     if isinstance(exc, ComputeTimeout):
         return problem_response(
             503,
-            f"{exc}; it was stopped: ask for fewer output points, a shorter horizon, fewer "
-            "samples or a looser tolerance",
+            f"{exc}; it was stopped: use method 'picard' (exact, and the fastest on long "
+            "horizons and moving loads) or 'auto', or ask for fewer output points, a shorter "
+            "horizon, fewer samples or a looser tolerance",
             title="Computation timed out",
             problem="compute-timeout",
         )
     if isinstance(exc, Overloaded):
+        REQUESTS_SHED.inc()
         return problem_response(
             503,
             f"the service is at capacity: {exc}; retry later",

@@ -34,6 +34,7 @@ __all__ = [
     "ANALYTIC_INTERVALS",
     "COMPUTE_TIMEOUTS",
     "POOL_RESTARTS",
+    "REQUESTS_SHED",
     "REDIS_AVAILABLE",
     "exposition",
     "mark_process_dead",
@@ -90,8 +91,13 @@ COMPUTE_TIMEOUTS = Counter(
 )
 POOL_RESTARTS = Counter(
     "gyrodrift_worker_pool_restarts",
-    "Restarts of the worker pool, by reason (timeout, worker_died).",
+    "Worker processes replaced, by reason (timeout: killed at the compute time limit; "
+    "worker_died: exited while computing).",
     ["reason"],
+)
+REQUESTS_SHED = Counter(
+    "gyrodrift_requests_shed",
+    "Computations refused with 503 overloaded because the admission queues were full.",
 )
 REDIS_AVAILABLE = Gauge(
     "gyrodrift_redis_available",

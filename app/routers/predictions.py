@@ -152,8 +152,9 @@ def _prediction_response(
         401: _problem("An API key is required and was missing or wrong."),
         422: _problem("The request is invalid; errors name each field and the reason."),
         503: _problem(
-            "The computation overran the compute time limit and was stopped "
-            "(compute-timeout), or a worker process failed (retry)."
+            "The computation overran the compute time limit and was stopped (compute-timeout), "
+            "the admission queues are full (overloaded, with Retry-After), or a worker process "
+            "failed (worker-failed, with Retry-After: retry)."
         ),
     },
     openapi_extra={"requestBody": _REQUEST_BODY},
