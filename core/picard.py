@@ -585,6 +585,17 @@ def _group_breaks(plan: _Plan) -> list[tuple[int, int]]:
     return [(int(i), int(j)) for i, j in zip(bounds[:-1], bounds[1:], strict=True)]
 
 
+def _integral_from_start(coef: FloatArray, x: FloatArray) -> FloatArray:
+    """``I(x) = integral_{-1}^x p`` for the Chebyshev series ``coef`` (k, ...) of ``I`` (with
+    ``I(-1) = 0``), as ``(1 + x)/2 sum_i w_i p(y_i)`` by Gauss-Legendre on ``[-1, x]``: exact
+    for the polynomial ``p = I'``, and free of the cancellation ``I(x) - I(-1)`` near -1."""
+    p = cheb.chebder(coef, axis=0)
+    s, wts = np.polynomial.legendre.leggauss(max(1, (coef.shape[0] + 1) // 2))
+    y = -1.0 + np.outer(1.0 + x, 0.5 * (1.0 + s))  # (m, g)
+    out = 0.5 * (1.0 + x) * (cheb.chebval(y, p) @ wts)  # (..., m): trailing axes of p first
+    return np.asarray(np.moveaxis(out, 0, -1) if p.ndim > 1 else out)
+
+
 def _fill(
     problem: Problem,
     t_s: FloatArray,
@@ -619,6 +630,15 @@ def _fill(
             )
             tk = cheb.chebvander(x, group.ang_coef.shape[1] - 1)
             ang = ang_base + group.ang0[win] + half * np.einsum("mk,mk->m", tk, group.ang_coef[win])
+            near = np.flatnonzero((win == 0) & (x < 0.0))
+            if identity and near.size:
+                # From the very start the angles are tiny: the integral from -1 by Gauss
+                # quadrature keeps them at full relative precision (no cancellation).
+                xs = x[near]
+                phi[near] = half[near, None] * _integral_from_start(
+                    np.transpose(group.phi_coef[:, 0]), xs
+                )
+                ang[near] = ang_base + half[near] * _integral_from_start(group.ang_coef[0], xs)
         qt = _quat_from_rotvec(phi)
         if not identity:
             qt = quat_mul(q, qt)
