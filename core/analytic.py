@@ -285,6 +285,14 @@ def _law_from_jet(
     return law
 
 
+def _finite(vectors: list[Vec]) -> bool:
+    """Every component finite (a sum of finite terms times 0 is 0; inf or NaN give NaN)."""
+    total = 0.0
+    for v in vectors:
+        total += abs(v[0]) + abs(v[1]) + abs(v[2])
+    return total * 0.0 == 0.0 or all(math.isfinite(x) for v in vectors for x in v)
+
+
 def _law_and_axis(jet: list[Vec], t_k: float, representation: Representation) -> tuple[_Law, Vec]:
     """Axis and law matched to the jet of the true model at ``t_k`` (MODEL.md 4.1-4.5)."""
     w0 = jet[0]
@@ -298,7 +306,7 @@ def _law_and_axis(jet: list[Vec], t_k: float, representation: Representation) ->
     # 1e304), drop the orders from it on: the law is then of lower order, and the checks at
     # the propagated attitude still end the interval where it misses.
     for top in range(len(jet) - 1, -1, -1):
-        if all(math.isfinite(x) for v in jet[: top + 1] for x in v):
+        if _finite(jet[: top + 1]):
             law = _law_from_jet(jet, top, nu0, c, representation)
             if law is not None:
                 return law, c
@@ -345,9 +353,11 @@ class _PointCheck:
         self.axis = axis
         self.law = law
         self.problem = problem
+        self.last = (math.nan, math.nan)  # (t, theta) of the latest check
 
     def __call__(self, t: float) -> float:
         nu, theta = self.law.nu_theta_at(t - self.t_k)
+        self.last = (t, theta)
         c = self.axis
         if self.model.static:
             a = self.model.rate * t
@@ -823,6 +833,7 @@ def solve_analytic(
         tau_sing = law.tau_singular
         if math.isfinite(tau_sing) and t_k + _SINGULARITY_MARGIN * tau_sing < t_end:
             t_end, reason = t_k + _SINGULARITY_MARGIN * tau_sing, "singularity"
+        point = None
         if t_end > t_k:
             if check_step_s:
                 found = _end_of_interval(
@@ -848,7 +859,10 @@ def solve_analytic(
                     # count it, since the tolerance is not met on it.
                     t_end, reason = min(t_k + min_len, t_end), "min_length"
                     forced += 1
-        theta = law.nu_theta_at(t_end - t_k)[1]
+        if point is not None and point.last[0] == t_end:
+            theta = point.last[1]  # the interval ends at its last check, theta is known
+        else:
+            theta = law.nu_theta_at(t_end - t_k)[1]
         elliptic = None
         if law.elliptic is not None:
             branch, c1, c2 = "elliptic", None, None
@@ -900,6 +914,7 @@ def _parts_or(problem: Problem, parts: FloatArray | None, e: tuple[float, ...]) 
 
 
 _SAMPLE_BLOCK = 1024  # points of one interval sampled at once (bounds the temporaries)
+_SCALAR_LAWS = 1  # blocks within one interval evaluate its law with scalar parameters
 _ACROSS_BLOCK = 256  # points sampled at once across intervals (their constants are gathered)
 _PER_INTERVAL_LIMIT = 64  # intervals with output points, up to which they are sampled one by one
 
@@ -979,31 +994,36 @@ def _sample(
         # The output arrays are the working space: nu and theta go straight into out.nu and
         # out.angle, the quaternion's vector part into out.phi, then each is finished in place.
         nu, theta, phi = out.nu[part], out.angle[part], out.phi[part]
-        if first == last:
-            tau = t_s[part] - t0[first]
-            if liouville:
-                liouville_nu_theta_into(
-                    float(nu0[first]), float(alpha[first]), float(c0[first]), tau, nu, theta
-                )
-            else:
-                nu[:], theta[:] = laws[busy[first]].nu_theta(tau)
+        if last - first < _SCALAR_LAWS or not liouville:
+            # One law call per interval, with scalar parameters (the cheap closed form).
+            tau = np.empty(block_hi - block_lo)
+            at = 0
+            for i, n in zip(range(first, last + 1), counts, strict=True):
+                span = slice(at, at + n)
+                grid = slice(block_lo + at, block_lo + at + n)
+                np.subtract(t_s[grid], t0[i], out=tau[span])
+                if liouville:
+                    liouville_nu_theta_into(
+                        float(nu0[i]),
+                        float(alpha[i]),
+                        float(c0[i]),
+                        tau[span],
+                        nu[span],
+                        theta[span],
+                    )
+                else:
+                    nu[span], theta[span] = laws[busy[i]].nu_theta(tau[span])
+                at += n
         else:
             tau = t_s[part] - np.repeat(t0[sel], counts)
-            if liouville:
-                liouville_nu_theta_into(
-                    np.repeat(nu0[sel], counts),
-                    np.repeat(alpha[sel], counts),
-                    np.repeat(c0[sel], counts),
-                    tau,
-                    nu,
-                    theta,
-                )
-            else:
-                at = 0
-                for i, n in zip(range(first, last + 1), counts, strict=True):
-                    span = slice(at, at + n)
-                    nu[span], theta[span] = laws[busy[i]].nu_theta(tau[span])
-                    at += n
+            liouville_nu_theta_into(
+                np.repeat(nu0[sel], counts),
+                np.repeat(alpha[sel], counts),
+                np.repeat(c0[sel], counts),
+                tau,
+                nu,
+                theta,
+            )
         half = np.multiply(theta, 0.5, out=tau)  # tau is no longer needed
         ch = np.cos(half)
         sh = np.sin(half, out=half)

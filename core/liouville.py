@@ -300,6 +300,28 @@ def liouville_nu_theta_into(
     if not x_max < _SERIES_LIMIT:
         nu_out[...], theta_out[...] = liouville_nu_theta(nu0, alpha, c0, tau)
         return
+    if np.ndim(q) == 0:
+        # One law for the whole slice: C = cos(k tau) (cosh), S = sin(k tau) / k (sinh) are
+        # as accurate as the series here (no cancellation for |q tau^2| < 0.1, no overflow)
+        # and take four calls instead of four per series term.
+        qs = float(q)
+        if qs == 0.0:
+            c_sum = np.ones(tau.shape)
+            big_s = theta_out
+            big_s[...] = tau
+        else:
+            k = math.sqrt(abs(qs))
+            kt = np.multiply(tau, k, out=nu_out)
+            c_sum = np.cos(kt) if qs < 0.0 else np.cosh(kt)
+            big_s = np.sin(kt, out=theta_out) if qs < 0.0 else np.sinh(kt, out=theta_out)
+            big_s /= k
+        np.multiply(alpha, big_s, out=x)
+        c_sum -= x  # s = C - alpha S
+        np.multiply(c_sum, c_sum, out=x)
+        np.divide(nu0, x, out=nu_out)  # nu = nu0 / s^2
+        big_s *= nu0
+        big_s /= c_sum  # theta = nu0 S / s
+        return
     terms = _series_terms(x_max)
     c_sum = np.full(tau.shape, _C_COEF[-terms])
     s_sum = theta_out

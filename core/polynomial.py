@@ -122,33 +122,51 @@ class CompiledPolynomial:
 class PlainPolynomial:
     """A drift polynomial evaluated in plain Python floats, for the analytic method's 3-vectors.
 
-    For one point a numpy call costs more than the arithmetic (a few microseconds each); these
-    loops over the terms cost well under a microsecond per term.
+    For one point a numpy call costs more than the arithmetic (a few microseconds each). The
+    constant and linear terms (bias and g-sensitivity, most of a drift model) are kept as a
+    vector and a 3x3 matrix; only the terms of total order >= 2 go through the power tables.
     """
 
-    __slots__ = ("terms", "max_x", "max_y", "max_z")
+    __slots__ = ("terms", "k0", "k1", "max_x", "max_y", "max_z")
 
     def __init__(self, powers: NDArray[np.int64], coefficients: FloatArray) -> None:
-        self.terms = [
-            (int(a), int(b), int(c), float(kx), float(ky), float(kz))
-            for (a, b, c), (kx, ky, kz) in zip(powers.tolist(), coefficients.tolist(), strict=True)
-        ]
-        self.max_x = max(t[0] for t in self.terms)
-        self.max_y = max(t[1] for t in self.terms)
-        self.max_z = max(t[2] for t in self.terms)
+        k0 = [0.0, 0.0, 0.0]
+        k1 = [0.0] * 9  # row-major: omega_i += k1[3 i + j] f_j
+        self.terms: list[tuple[int, int, int, float, float, float]] = []
+        for (a, b, c), (kx, ky, kz) in zip(powers.tolist(), coefficients.tolist(), strict=True):
+            order = a + b + c
+            if order == 0:
+                k0 = [k0[0] + kx, k0[1] + ky, k0[2] + kz]
+            elif order == 1:
+                j = 0 if a else (1 if b else 2)
+                k1[j] += kx
+                k1[3 + j] += ky
+                k1[6 + j] += kz
+            else:
+                self.terms.append((int(a), int(b), int(c), float(kx), float(ky), float(kz)))
+        self.k0 = (k0[0], k0[1], k0[2])
+        self.k1 = tuple(k1)
+        self.max_x = max((t[0] for t in self.terms), default=0)
+        self.max_y = max((t[1] for t in self.terms), default=0)
+        self.max_z = max((t[2] for t in self.terms), default=0)
 
     def value(self, fx: float, fy: float, fz: float) -> tuple[float, float, float]:
         """``P(f)`` for one specific force (3 floats)."""
-        px = [1.0]
-        for _ in range(self.max_x):
+        k = self.k1
+        wx = self.k0[0] + k[0] * fx + k[1] * fy + k[2] * fz
+        wy = self.k0[1] + k[3] * fx + k[4] * fy + k[5] * fz
+        wz = self.k0[2] + k[6] * fx + k[7] * fy + k[8] * fz
+        if not self.terms:
+            return wx, wy, wz
+        px = [1.0, fx]
+        for _ in range(1, self.max_x):
             px.append(px[-1] * fx)
-        py = [1.0]
-        for _ in range(self.max_y):
+        py = [1.0, fy]
+        for _ in range(1, self.max_y):
             py.append(py[-1] * fy)
-        pz = [1.0]
-        for _ in range(self.max_z):
+        pz = [1.0, fz]
+        for _ in range(1, self.max_z):
             pz.append(pz[-1] * fz)
-        wx = wy = wz = 0.0
         for a, b, c, kx, ky, kz in self.terms:
             m = px[a] * py[b] * pz[c]
             wx += kx * m
@@ -181,10 +199,12 @@ class PlainSeries:
     so one instance serves every interval of a run (it is not shared between threads).
     """
 
-    __slots__ = ("n", "bases", "one", "plan")
+    __slots__ = ("n", "bases", "one", "plan", "k0", "k1")
 
     def __init__(self, poly: PlainPolynomial, order: int = 3) -> None:
         self.n = 0
+        self.k0 = poly.k0
+        self.k1 = poly.k1
         size = order + 1
         tops = (poly.max_x, poly.max_y, poly.max_z)
         self.one = [1.0] + [0.0] * order  # s^0
@@ -207,6 +227,17 @@ class PlainSeries:
 
     def push(self, fx: float, fy: float, fz: float) -> tuple[float, float, float]:
         n = self.n
+        k = self.k1
+        wx = k[0] * fx + k[1] * fy + k[2] * fz
+        wy = k[3] * fx + k[4] * fy + k[5] * fz
+        wz = k[6] * fx + k[7] * fy + k[8] * fz
+        if n == 0:
+            wx += self.k0[0]
+            wy += self.k0[1]
+            wz += self.k0[2]
+        if not self.plan:
+            self.n = n + 1
+            return wx, wy, wz
         f = (fx, fy, fz)
         for j, base, tables in self.bases:
             base[n] = f[j]
@@ -214,7 +245,6 @@ class PlainSeries:
             for table in tables:
                 table[n] = _conv(prev, base, n)
                 prev = table
-        wx = wy = wz = 0.0
         for first, chain, kx, ky, kz in self.plan:
             prev = first
             for factor, prod in chain:
