@@ -14,6 +14,7 @@ from typing import Any
 from pydantic import ValidationError
 
 import core
+from core.errors import GyrodriftError
 
 __all__ = ["FieldError", "InvalidRequest", "MAX_REPORTED_ERRORS", "invalid_request_from_core"]
 
@@ -45,7 +46,7 @@ def _safe_loc(loc: Iterable[Any]) -> Loc:
     return tuple(p if isinstance(p, int) else _clip(str(p), _MAX_LOC_PART_CHARS) for p in loc)
 
 
-class InvalidRequest(ValueError):
+class InvalidRequest(GyrodriftError, ValueError):
     """The request is well-formed HTTP but its content cannot be served (HTTP 422).
 
     Parameters

@@ -20,6 +20,8 @@ import signal
 import tempfile
 import time
 import traceback
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -34,6 +36,7 @@ from api_schemas import (
     parse_prediction_request,
     to_core_request,
 )
+from core.errors import GyrodriftError
 
 __all__ = [
     "prepare",
@@ -51,7 +54,7 @@ __all__ = [
 ]
 
 
-class ComputeFailure(RuntimeError):
+class ComputeFailure(GyrodriftError):
     """A bug met in a job, carried back as its formatted traceback."""
 
 
@@ -80,25 +83,33 @@ class Prepared:
     """A request prepared in a worker; its core inputs wait, pickled, in ``path``."""
 
     key: str
-    estimated_cost_s: float | None
+    estimated_cost_s: float
     path: str
 
 
-def estimated_cost_s(request: CoreRequest | Prepared) -> float | None:
-    """The up-front estimate of the request's CPU seconds, if the contract gives one."""
-    cost = getattr(request, "estimated_cost_s", None)
-    return float(cost) if cost is not None else None
+def estimated_cost_s(request: CoreRequest | Prepared) -> float:
+    """The up-front estimate of the request's CPU seconds."""
+    return float(request.estimated_cost_s)
 
 
-def prepare(body: bytes, limits: Limits) -> CoreRequest:
+@contextmanager
+def contract_errors() -> Iterator[None]:
+    """What a job may raise, and only that: the contract's ``InvalidRequest`` (a core
+    ``InputError`` reported at its request field), or ``ComputeFailure`` (a bug, carried back as
+    its traceback). Both pickle, so they cross the process boundary intact."""
     try:
-        return to_core_request(parse_prediction_request(body, limits), limits)
+        yield
     except (InvalidRequest, ComputeFailure):
         raise
     except core.InputError as exc:
         raise invalid_request_from_core(exc) from None
     except Exception:
         raise ComputeFailure(traceback.format_exc()) from None
+
+
+def prepare(body: bytes, limits: Limits) -> CoreRequest:
+    with contract_errors():
+        return to_core_request(parse_prediction_request(body, limits), limits)
 
 
 def prepare_file(body_path: str, scratch: str, limits: Limits) -> Prepared:
@@ -137,18 +148,12 @@ def _solve(request: CoreRequest) -> tuple[bytes, str, int | None]:
 def solve(request: CoreRequest | Prepared, scratch: str, spill_bytes: int) -> Solved:
     """The ``Prediction`` document; written to a file in ``scratch`` if over ``spill_bytes``."""
     started = time.perf_counter()
-    try:
+    with contract_errors():
         if isinstance(request, Prepared):
             with open(request.path, "rb") as f:
                 request = pickle.load(f)
             assert isinstance(request, CoreRequest)
         document, method, intervals = _solve(request)
-    except InvalidRequest:
-        raise
-    except core.InputError as exc:
-        raise invalid_request_from_core(exc) from None
-    except Exception:
-        raise ComputeFailure(traceback.format_exc()) from None
     compute_s = time.perf_counter() - started
     if request.compare:
         method = "compare"

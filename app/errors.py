@@ -19,13 +19,14 @@ from api_schemas import PROBLEM_MEDIA_TYPE, PROBLEM_TYPES, FieldError, InvalidRe
 from app.compute import ComputeFailure
 from app.metrics import REQUESTS_SHED
 from app.workers import ComputeTimeout, Overloaded, PoolStopped, WorkerDied
+from core.errors import GyrodriftError
 
 __all__ = ["ProblemException", "problem_response", "install_error_handlers"]
 
 log = logging.getLogger("gyrodrift.app")
 
 
-class ProblemException(Exception):
+class ProblemException(GyrodriftError):
     """An HTTP error to report as problem details.
 
     Parameters

@@ -39,6 +39,7 @@ from pebble import ProcessExpired, ProcessPool
 
 from app import compute
 from app.metrics import COMPUTE_TIMEOUTS, POOL_RESTARTS
+from core.errors import GyrodriftError
 
 __all__ = [
     "WorkPool",
@@ -62,7 +63,7 @@ _WARM_HOLD_S = 0.1
 """A warm-up job holds its worker this long after its run, so each worker takes one."""
 
 
-class ComputeError(Exception):
+class ComputeError(GyrodriftError):
     """A job did not produce its result for a reason of the transport, not of its input."""
 
 

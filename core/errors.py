@@ -1,7 +1,17 @@
 """Errors raised by the numeric core.
 
-One root class, :class:`GyrodriftError`; bad input is :class:`InputError` (also a
-``ValueError``) and names the offending parameter so the HTTP layer can report its path.
+One root class, :class:`GyrodriftError`, for every error the project raises on purpose; bad input
+is :class:`InputError` (also a ``ValueError``) and names the offending parameter so the HTTP layer
+can report its path. Under the same root, outside the core:
+
+- ``api_schemas.InvalidRequest``: a request that cannot be served as written (field errors);
+- ``app.errors.ProblemException``: an HTTP error raised by the web layer itself (413, 415...);
+- ``app.workers.ComputeError``: the compute transport (``ComputeTimeout``, ``WorkerDied``,
+  ``Overloaded``, ``PoolStopped``), plain exceptions with no HTTP in them;
+- ``app.compute.ComputeFailure``: a bug met in a job, carried back as its traceback.
+
+``app.compute.contract_errors`` turns core errors into the contract's, once; ``app.errors``
+alone turns these into HTTP responses.
 """
 
 from __future__ import annotations
