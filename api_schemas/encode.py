@@ -19,6 +19,7 @@ from pydantic import BaseModel
 
 import core
 from api_schemas.errors import InvalidRequest
+from api_schemas.request import OUTPUT_SERIES
 from api_schemas.response import (
     AxisSeries,
     Comparison,
@@ -141,4 +142,8 @@ def encode_prediction(
         units=RESPONSE_UNITS,
         comparison=None if comparison is None else _comparison(comparison),
     )
-    return orjson.dumps(doc, default=_fields, option=orjson.OPT_SERIALIZE_NUMPY)
+    fields: Any = doc
+    if request.include is not None:  # output.include: the parts left out are absent
+        left_out = set(OUTPUT_SERIES) - request.include
+        fields = {k: v for k, v in doc.__dict__.items() if k not in left_out}
+    return orjson.dumps(fields, default=_fields, option=orjson.OPT_SERIALIZE_NUMPY)

@@ -17,7 +17,9 @@ import orjson
 from pydantic import (
     BaseModel,
     ConfigDict,
+    Discriminator,
     Field,
+    Tag,
     ValidationError,
     ValidationInfo,
     ValidatorFunctionWrapHandler,
@@ -26,7 +28,7 @@ from pydantic import (
 )
 from pydantic_core import PydanticCustomError
 
-from api_schemas.errors import InvalidRequest
+from api_schemas.errors import FieldError, InvalidRequest
 from api_schemas.limits import Limits
 from api_schemas.units import AccelerationUnit, RateUnit
 from core import EARTH_RATE_RAD_S
@@ -37,6 +39,8 @@ __all__ = [
     "DriftTerm",
     "Drift",
     "AccelerationHistory",
+    "StoredAccelerationHistory",
+    "OUTPUT_SERIES",
     "OutputGrid",
     "PredictionRequest",
     "parse_prediction_request",
@@ -219,6 +223,58 @@ class AccelerationHistory(_Strict):
         return value
 
 
+class StoredAccelerationHistory(_Strict):
+    """A specific-force history uploaded before (``POST /v1/histories``), by its id.
+
+    The service replaces it by the stored samples before validation: the prediction is the one
+    (same id) the same samples sent inline would give. An id the service does not hold (never
+    uploaded, or evicted from the cache) is refused with 422 at ``acceleration.history_id``.
+    """
+
+    history_id: str = Field(
+        pattern=r"^[0-9a-f]{64}$", description="The id answered by POST /v1/histories."
+    )
+    interpolation: Literal["linear", "cubic", "previous"] = Field(
+        "linear", description="Between samples: linear, cubic or previous (as inline)."
+    )
+
+
+_INLINE, _STORED = "inline", "stored"
+
+
+def _history_form(value: Any) -> str:
+    """Which form of ``acceleration`` a value is: by id when it names ``history_id``."""
+    if isinstance(value, dict):
+        return _STORED if "history_id" in value else _INLINE
+    return _STORED if isinstance(value, StoredAccelerationHistory) else _INLINE
+
+
+def _untagged(loc: tuple[str | int, ...]) -> tuple[str | int, ...]:
+    """The error location without the union tag pydantic puts after ``acceleration``."""
+    if len(loc) > 2 and loc[:2] == ("body", "acceleration") and loc[2] in (_INLINE, _STORED):
+        return (*loc[:2], *loc[3:])
+    return loc
+
+
+OutputSeries = Literal[
+    "nu_rad_s",
+    "omega_platform_rad_s",
+    "omega_inertial_rad_s",
+    "rotation_angle_rad",
+    "drift_angle_rad",
+    "intervals",
+]
+OUTPUT_SERIES: tuple[str, ...] = (
+    "nu_rad_s",
+    "omega_platform_rad_s",
+    "omega_inertial_rad_s",
+    "rotation_angle_rad",
+    "drift_angle_rad",
+    "intervals",
+)
+"""What ``output.include`` may name: the document's series and its interval table."""
+
+
 class OutputGrid(_Strict):
     """Times at which to report the drift: either ``t_end_s`` with ``step_s``, or ``t_s``.
 
@@ -238,6 +294,14 @@ class OutputGrid(_Strict):
         _too_long(value, _limits(info).max_output_points, "output points")
         return value
 
+    include: list[OutputSeries] | None = Field(
+        None,
+        description=(
+            "The parts of the document to send (t_s always comes); omitted: all of them. The "
+            "parts left out are absent from the document (and from its CSV and plots)."
+        ),
+    )
+
 
 class PredictionRequest(_Strict):
     """A drift prediction problem: site, initial attitude, drift model, acceleration, output grid.
@@ -248,8 +312,19 @@ class PredictionRequest(_Strict):
     site: Site
     attitude: Attitude = Field(default_factory=Attitude)
     drift: Drift
-    acceleration: AccelerationHistory | None = Field(
-        None, description="Specific-force history; omitted: at rest, (0, 0, -gravity_m_s2)."
+    acceleration: (
+        Annotated[
+            Annotated[AccelerationHistory, Tag(_INLINE)]
+            | Annotated[StoredAccelerationHistory, Tag(_STORED)],
+            Discriminator(_history_form),
+        ]
+        | None
+    ) = Field(
+        None,
+        description=(
+            "Specific-force history, inline or by the id of an uploaded one (history_id); "
+            "omitted: at rest, (0, 0, -gravity_m_s2)."
+        ),
     )
     gravity_m_s2: float | None = Field(
         None,
@@ -389,4 +464,6 @@ def parse_prediction_request(body: bytes, limits: Limits) -> PredictionRequest:
     try:
         return PredictionRequest.model_validate(data, context={LIMITS_CONTEXT_KEY: limits})
     except ValidationError as exc:
-        raise InvalidRequest.from_validation_error(exc) from None
+        invalid = InvalidRequest.from_validation_error(exc)
+        errors = [FieldError(_untagged(e.loc), e.msg, e.type) for e in invalid.errors]
+        raise InvalidRequest(errors, invalid.total) from None

@@ -111,7 +111,9 @@ class Prediction(BaseModel):
     """The drift of the platform on the requested grid.
 
     Frames: platform axes X, Y, Z; inertial axes = NED at t = 0. Signs: right-handed rotations,
-    the drift rate is the platform's angular velocity relative to inertial space.
+    the drift rate is the platform's angular velocity relative to inertial space. The series and
+    the interval table are all present unless the request's ``output.include`` left some out
+    (those are then absent, never null).
     """
 
     id: str = Field(
@@ -128,24 +130,26 @@ class Prediction(BaseModel):
         )
     )
     t_s: list[float] = Field(description="Output times, s.")
-    nu_rad_s: list[float] = Field(description="Drift-rate magnitude |omega|, rad/s.")
-    omega_platform_rad_s: AxisSeries = Field(
-        description="Drift rate projected on the platform axes X, Y, Z, rad/s."
+    nu_rad_s: list[float] | None = Field(None, description="Drift-rate magnitude |omega|, rad/s.")
+    omega_platform_rad_s: AxisSeries | None = Field(
+        None, description="Drift rate projected on the platform axes X, Y, Z, rad/s."
     )
-    omega_inertial_rad_s: AxisSeries = Field(
-        description="Drift rate projected on the inertial axes (NED at t = 0), rad/s."
+    omega_inertial_rad_s: AxisSeries | None = Field(
+        None, description="Drift rate projected on the inertial axes (NED at t = 0), rad/s."
     )
-    rotation_angle_rad: list[float] = Field(
-        description="Cumulative finite rotation angle, integral of nu from 0 to t, rad."
+    rotation_angle_rad: list[float] | None = Field(
+        None, description="Cumulative finite rotation angle, integral of nu from 0 to t, rad."
     )
-    drift_angle_rad: AxisSeries = Field(
+    drift_angle_rad: AxisSeries | None = Field(
+        None,
         description=(
             "Rotation vector of the platform from its initial inertial attitude, "
             "C_ip(0)^T C_ip(t), in initial platform axes, rad."
-        )
+        ),
     )
-    intervals: list[Interval] = Field(
-        description="Interval table of the analytic method; empty for numerical and picard."
+    intervals: list[Interval] | None = Field(
+        None,
+        description="Interval table of the analytic method; empty for numerical and picard.",
     )
     notes: list[str] = Field(
         default_factory=list,

@@ -18,7 +18,7 @@ import core
 from api_schemas.cache_key import DOCUMENT_VERSION, cache_key
 from api_schemas.errors import InvalidRequest
 from api_schemas.limits import Limits
-from api_schemas.request import PredictionRequest
+from api_schemas.request import OUTPUT_SERIES, PredictionRequest, StoredAccelerationHistory
 from api_schemas.units import M_S2_PER_ACCELERATION_UNIT, RAD_S_PER_RATE_UNIT
 from core.types import Method, Representation, SolverName
 
@@ -57,6 +57,8 @@ class CoreRequest:
     representation: Representation
     compare: bool
     notes: tuple[str, ...] = ()
+    include: frozenset[str] | None = None
+    """The parts of the document to send (``output.include``); ``None``: all of them."""
 
     @functools.cached_property
     def estimate(self) -> core.WorkEstimate:
@@ -196,6 +198,14 @@ def _history(req: PredictionRequest, t_out: FloatArray) -> core.AccelerationHist
     if acc is None:
         return None
     loc = ("body", "acceleration")
+    if isinstance(acc, StoredAccelerationHistory):
+        # The web layer replaces a history id it holds by its samples before parsing.
+        raise InvalidRequest.at(
+            (*loc, "history_id"),
+            "no history with this id is held (never uploaded, or evicted): upload it again "
+            "with POST /v1/histories",
+            "unknown_history",
+        )
     n = len(acc.t_s)
     for name in ("a_n", "a_e", "a_d"):
         if len(getattr(acc, name)) != n:
@@ -265,6 +275,14 @@ def _check_rotation(
         )
 
 
+def _include(req: PredictionRequest) -> frozenset[str] | None:
+    """``output.include`` as a set, or ``None`` when it names every part (or is omitted)."""
+    if req.output.include is None:
+        return None
+    include = frozenset(req.output.include)
+    return None if include >= frozenset(OUTPUT_SERIES) else include
+
+
 def to_core_request(req: PredictionRequest, limits: Limits) -> CoreRequest:
     """Convert a validated request to SI core inputs, checking the cross-field rules.
 
@@ -297,7 +315,7 @@ def to_core_request(req: PredictionRequest, limits: Limits) -> CoreRequest:
     )
     # Tolerance and representation change the answer only where the analytic method may run.
     analytic_used = req.method in ("analytic", "auto") or req.compare
-    canonical = {
+    canonical: dict[str, object] = {
         "document": DOCUMENT_VERSION,
         "model_version": core.MODEL_VERSION,
         "site": {"latitude_rad": site.latitude_rad, "height_m": site.height_m},
@@ -319,6 +337,9 @@ def to_core_request(req: PredictionRequest, limits: Limits) -> CoreRequest:
         "tolerance": req.tolerance if analytic_used else None,
         "representation": req.representation if analytic_used else None,
     }
+    include = _include(req)
+    if include is not None:  # absent by default: the keys of full documents do not change
+        canonical["include"] = sorted(include)
     return CoreRequest(
         key=cache_key(canonical),
         model=model,
@@ -328,4 +349,5 @@ def to_core_request(req: PredictionRequest, limits: Limits) -> CoreRequest:
         representation=req.representation,
         compare=req.compare,
         notes=tuple(notes),
+        include=include,
     )
