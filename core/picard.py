@@ -265,7 +265,7 @@ def _plan(problem: Problem, t_end: float) -> _Plan:
     # Rough bounds of the drift rate and of its sensitivity to the attitude, on the coarse
     # edges (a subsample if there are many) and a uniform grid.
     stride = max(1, coarse.size // 2000)
-    probe = np.union1d(coarse[::stride], np.linspace(0.0, t_end, 257))
+    probe = np.union1d(coarse[::stride], np.linspace(0.0, t_end, 65))
     b = problem.b(probe)
     nu = np.linalg.norm(problem.polynomial(b), axis=1)
     sens = _rot_sensitivity(problem, b)
@@ -585,12 +585,18 @@ def _group_breaks(plan: _Plan) -> list[tuple[int, int]]:
     return [(int(i), int(j)) for i, j in zip(bounds[:-1], bounds[1:], strict=True)]
 
 
+@lru_cache(maxsize=64)
+def _gauss(n: int) -> tuple[FloatArray, FloatArray]:
+    nodes, weights = np.polynomial.legendre.leggauss(n)
+    return nodes, weights
+
+
 def _integral_from_start(coef: FloatArray, x: FloatArray) -> FloatArray:
     """``I(x) = integral_{-1}^x p`` for the Chebyshev series ``coef`` (k, ...) of ``I`` (with
     ``I(-1) = 0``), as ``(1 + x)/2 sum_i w_i p(y_i)`` by Gauss-Legendre on ``[-1, x]``: exact
     for the polynomial ``p = I'``, and free of the cancellation ``I(x) - I(-1)`` near -1."""
     p = cheb.chebder(coef, axis=0)
-    s, wts = np.polynomial.legendre.leggauss(max(1, (coef.shape[0] + 1) // 2))
+    s, wts = _gauss(max(1, (coef.shape[0] + 1) // 2))
     y = -1.0 + np.outer(1.0 + x, 0.5 * (1.0 + s))  # (m, g)
     out = 0.5 * (1.0 + x) * (cheb.chebval(y, p) @ wts)  # (..., m): trailing axes of p first
     return np.asarray(np.moveaxis(out, 0, -1) if p.ndim > 1 else out)
@@ -630,7 +636,7 @@ def _fill(
             )
             tk = cheb.chebvander(x, group.ang_coef.shape[1] - 1)
             ang = ang_base + group.ang0[win] + half * np.einsum("mk,mk->m", tk, group.ang_coef[win])
-            near = np.flatnonzero((win == 0) & (x < 0.0))
+            near = np.flatnonzero((win == 0) & (x < -0.9))
             if identity and near.size:
                 # From the very start the angles are tiny: the integral from -1 by Gauss
                 # quadrature keeps them at full relative precision (no cancellation).
