@@ -152,7 +152,10 @@ def test_moving_histories_stay_within_tolerance(kind: str) -> None:
     )
     base = seed_scenario()
     model = core.PlatformModel(
-        base.site, base.attitude_np, base.drift, core.AccelerationHistory(t_h, a, kind)
+        base.site,
+        base.attitude_np,
+        base.drift,
+        core.AccelerationHistory(t_h, a, kind),  # type: ignore[arg-type]
     )
     cmp = core.compare(model, np.linspace(0.0, 1e3, 1001), tolerance=1e-2)
     # Each interval ends where the true rate leaves the cone of half-angle 1e-2: the projections
@@ -208,7 +211,9 @@ def test_drift_angles_compose_exactly_from_the_interval_table() -> None:
         e = e * Rotation.from_rotvec(iv.axis * iv.rotation_angle_rad)
         phi = sol.drift_angle_rad[k + 1]
         # One rounding per composition: 1e-13 relative to the ~2e-2 rad angles.
-        np.testing.assert_allclose(phi, e.as_rotvec(), rtol=0, atol=1e-13 * np.linalg.norm(phi))
+        np.testing.assert_allclose(
+            phi, e.as_rotvec(), rtol=0, atol=float(1e-13 * np.linalg.norm(phi))
+        )
 
 
 def test_step_history_intervals_end_at_the_jumps_without_slivers() -> None:
@@ -292,7 +297,7 @@ def test_work_budgets_stop_runaway_runs(monkeypatch: pytest.MonkeyPatch) -> None
     t = np.linspace(0.0, 1e4, 11)
     for method in ("analytic", "numerical"):
         with pytest.raises(core.WorkLimitError):
-            core.predict(seed_scenario(), t, method=method)  # type: ignore[arg-type]
+            core.predict(seed_scenario(), t, method=method)
 
 
 @pytest.mark.parametrize("representation", ["elliptic", "auto"])
@@ -306,3 +311,182 @@ def test_eq7_representation_meets_the_tolerance(representation: str) -> None:
     liouville = core.predict(seed_scenario(), np.linspace(0.0, 1e3, 11)).intervals[0]
     np.testing.assert_allclose(ivs[0].axis, liouville.axis, rtol=1e-15)
     assert ivs[0].nu0_rad_s == liouville.nu0_rad_s
+
+
+# --- the lean method (issue 8 item 3) -----------------------------------------------------
+
+
+def _strong_drift_model(history: core.AccelerationHistory | None) -> core.PlatformModel:
+    """Drift 1e4 times the seed's, so that the platform's own turn matters in the jets."""
+    base = seed_scenario()
+    drift = core.DriftPolynomial(base.drift.powers, base.drift.coefficients * 1e4)
+    return core.PlatformModel(base.site, base.attitude_np, drift, history)
+
+
+def _histories() -> dict[str, core.AccelerationHistory | None]:
+    g = core.normal_gravity(np.radians(47.23))
+    t_h = np.linspace(0.0, 100.0, 11)
+    a = np.stack([0.5 * g * np.sin(t_h / 9), 0.2 * g * np.cos(t_h / 6), -g + np.sin(t_h / 3)], 1)
+    return {
+        "static": None,
+        "linear": core.AccelerationHistory(t_h, a, "linear"),
+        "cubic": core.AccelerationHistory(t_h, a, "cubic"),
+    }
+
+
+@pytest.mark.parametrize("kind", ["static", "linear", "cubic"])
+@pytest.mark.parametrize("order", [2, 3])
+def test_plain_float_jet_matches_the_numpy_jet(kind: str, order: int) -> None:
+    """The loop's jet (closed-form turn terms, Taylor-mode polynomial) against
+    Problem.omega_jet (generic recursion, multivariate expansion), at random attitudes."""
+    from scipy.spatial.transform import Rotation
+
+    from core.analytic import _dcm_plain, _Model
+
+    problem = compile_model(_strong_drift_model(_histories()[kind]))
+    model = _Model(problem)
+    rng = np.random.default_rng(order)
+    for q in Rotation.random(20, random_state=rng).as_quat(canonical=True):
+        q_wxyz = (float(q[3]), float(q[0]), float(q[1]), float(q[2]))
+        e = _dcm_plain(q_wxyz)
+        t = float(rng.uniform(0.0, 99.0))
+        parts = problem.parts(np.array(e).reshape(3, 3))
+        expected = problem.omega_jet(t, parts, order)
+        u = model.frame(e)
+        jet = np.array(model.omega_jet(model.b_taylor(t, order, u, parts), order))
+        scale = np.abs(expected).max(axis=1, keepdims=True)
+        np.testing.assert_allclose(jet / scale, expected / scale, rtol=0, atol=1e-14)
+
+
+def _bench_day() -> tuple[core.PlatformModel, np.ndarray]:
+    deg_h = np.pi / 180 / 3600
+    powers = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1], [0, 0, 2]])
+    coefficients = np.array(
+        [
+            [0.05, -0.03, 0.02],
+            np.array([0.10, 0.02, -0.01]) / 9.80665,
+            np.array([-0.02, 0.12, 0.03]) / 9.80665,
+            np.array([0.01, -0.03, 0.08]) / 9.80665,
+            np.array([0.01, 0.005, -0.01]) / 9.80665**2,
+        ]
+    )
+    base = seed_scenario()
+    model = core.PlatformModel(
+        base.site, base.attitude_np, core.DriftPolynomial(powers, coefficients * deg_h)
+    )
+    return model, np.arange(0.0, 86400.0 + 1.0, 60.0)
+
+
+def _dense_miss(problem: core.model.Problem, sol: core.DriftSolution, per: int) -> float:
+    """Largest miss of the paper's check, at the propagated attitude, on ``per`` points inside
+    every interval (the numpy grid check of core.analytic, independent of the point check)."""
+    from core.analytic import _Check, _local_law
+    from core.quaternion import quat_from_axis_angle, quat_mul
+
+    worst = 0.0
+    q = np.array([1.0, 0.0, 0.0, 0.0])
+    for iv in sol.intervals:
+        if iv.t_end_s > iv.t_start_s:
+            e = core.analytic._dcm(q)
+            law, axis = _local_law(problem, iv.t_start_s, problem.parts(e), "liouville")
+            np.testing.assert_allclose(axis, iv.axis, rtol=0, atol=1e-12)
+            t = np.linspace(iv.t_start_s, iv.t_end_s, per)[1:]
+            check = _Check(problem, iv.t_start_s, problem.parts(e), axis, law)
+            worst = max(worst, float(np.max(check.miss(t))))
+        rot = quat_from_axis_angle(iv.axis[None], np.array([iv.rotation_angle_rad]))[0]
+        q = quat_mul(q, rot)
+        q /= np.linalg.norm(q)
+    return worst
+
+
+@pytest.mark.parametrize(
+    ("case", "tolerance"),
+    [("seed 1e3", 1e-2), ("seed 1e4", 3e-3), ("bench day", 1e-2), ("strong drift", 1e-2)],
+)
+def test_the_miss_stays_within_the_tolerance_inside_every_interval(
+    case: str, tolerance: float
+) -> None:
+    """The lean end finding checks a few points per interval; on 200 points inside each, the
+    miss never exceeds the tolerance (no excursion slipped between checks), and intervals
+    ending on the tolerance end within the slack of it (they are not needlessly short)."""
+    from core.analytic import _END_SLACK
+
+    if case == "bench day":
+        model, t = _bench_day()
+    elif case == "strong drift":
+        model, t = _strong_drift_model(None), np.linspace(0.0, 1e3, 101)
+    else:
+        model, t = seed_scenario(), np.linspace(0.0, float(case.split()[1]), 1001)
+    problem = compile_model(model)
+    sol = core.predict(model, t, "analytic", tolerance=tolerance)
+    assert sol.stats["intervals_below_tolerance_not_met"] == 0
+    assert _dense_miss(problem, sol, 200) <= tolerance * (1 + 1e-9)
+    # One check per interval where the Taylor model holds (the seed and the bench day).
+    if case != "strong drift":
+        assert sol.stats["checks"] <= 1.1 * len(sol.intervals)
+    ends = [iv for iv in sol.intervals if iv.end_reason == "tolerance"]
+    assert ends
+    from core.analytic import _Check, _local_law
+
+    q = np.array([1.0, 0.0, 0.0, 0.0])
+    for iv in sol.intervals[:3]:
+        e = core.analytic._dcm(q)
+        law, axis = _local_law(problem, iv.t_start_s, problem.parts(e), "liouville")
+        miss = _Check(problem, iv.t_start_s, problem.parts(e), axis, law).miss(
+            np.array([iv.t_end_s])
+        )[0]
+        if iv.end_reason == "tolerance":
+            assert (1 - _END_SLACK) * tolerance * 0.999 <= miss <= tolerance
+        q = core.quaternion.quat_mul(
+            q,
+            core.quaternion.quat_from_axis_angle(iv.axis[None], np.array([iv.rotation_angle_rad]))[
+                0
+            ],
+        )
+
+
+def test_both_samplers_give_the_same_series(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The blocked per-interval sampler against the one vectorized across intervals."""
+    import core.analytic
+
+    t = np.linspace(0.0, 1e4, 1001)
+    blocked = core.predict(seed_scenario(), t, tolerance=3e-3)
+    monkeypatch.setattr(core.analytic, "_PER_INTERVAL_LIMIT", 0)
+    across = core.predict(seed_scenario(), t, tolerance=3e-3)
+    for name in ("nu_rad_s", "omega_platform_rad_s", "omega_inertial_rad_s", "drift_angle_rad"):
+        a, b = getattr(blocked, name), getattr(across, name)
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-14 * np.abs(b).max())
+    np.testing.assert_allclose(blocked.rotation_angle_rad, across.rotation_angle_rad, rtol=1e-14)
+
+
+def test_an_explicit_check_grid_still_scans() -> None:
+    """check_step_s keeps the paper's grid of checks: the same tolerance, a similar table."""
+    t = np.linspace(0.0, 1e3, 1001)
+    lean = core.predict(seed_scenario(), t)
+    grid = core.predict(seed_scenario(), t, check_step_s=10.0)
+    assert abs(len(grid.intervals) - len(lean.intervals)) <= 1
+    assert grid.stats["checks"] > 10 * lean.stats["checks"]
+    ref = core.predict(seed_scenario(), t, "numerical")
+    for sol in (lean, grid):
+        dev = np.max(np.abs(sol.omega_platform_rad_s - ref.omega_platform_rad_s))
+        assert dev <= 1e-2 * ref.nu_rad_s.max()
+
+
+def test_linear_history_kinks_are_checked() -> None:
+    """Every knot of a linear history inside an interval is a check: with a knot where the
+    load turns sharply, an interval cannot run past it with a failing miss."""
+    g = core.normal_gravity(np.radians(47.23))
+    t_h = np.array([0.0, 300.0, 301.0, 1000.0])
+    a = np.array([[0, 0, -g], [0, 0, -g], [3.0, 0, -g], [3.0, 0, -g]])
+    base = seed_scenario()
+    model = core.PlatformModel(
+        base.site, base.attitude_np, base.drift, core.AccelerationHistory(t_h, a, "linear")
+    )
+    t = np.linspace(0.0, 1e3, 1001)
+    sol = core.predict(model, t)
+    problem = compile_model(model)
+    assert _dense_miss(problem, sol, 400) <= 1e-2 * (1 + 1e-9)
+    ref = core.predict(model, t, "numerical")
+    assert np.max(np.abs(sol.omega_platform_rad_s - ref.omega_platform_rad_s)) <= (
+        1.2e-2 * ref.nu_rad_s.max()
+    )

@@ -74,9 +74,7 @@ WORST_CASES: dict[str, dict[str, Any]] = {
         "t_s": [0.0, 1e7],
     },
     "seed, tol 1e-2, one point at 1e7 s": {"drift": None, "tolerance": 1e-2, "t_s": [1e7]},
-}
-SLOW_CASES: dict[str, dict[str, Any]] = {
-    # The interval budget: ~50,000 intervals.
+    # The interval budget: 50,000 intervals (about 2 s with the lean method).
     "seed, tol 1e-6, 1e7 s": {"drift": None, "tolerance": 1e-6, "t_s": [0.0, 1e7]},
 }
 
@@ -106,13 +104,6 @@ def _assert_bounded(out: dict[str, Any]) -> None:
 @pytest.mark.parametrize("name", list(WORST_CASES))
 def test_worst_requests_stay_within_memory_and_time(name: str) -> None:
     _assert_bounded(_run_child(WORST_CASES[name]))
-
-
-@pytest.mark.slow
-@pytest.mark.parametrize("name", list(SLOW_CASES))
-def test_interval_budget_stays_within_memory_and_time(name: str) -> None:
-    out = _run_child(SLOW_CASES[name])
-    _assert_bounded(out)
 
 
 def test_a_drift_independent_of_the_force_is_one_exact_interval() -> None:

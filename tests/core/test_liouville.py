@@ -149,3 +149,48 @@ def test_singularity_is_where_nu_blows_up() -> None:
         assert abs(s[0]) < 1e-9
     assert liouville_singularity(NU0, 0.5e-6, -3.0e3) == math.inf  # ch: never
     assert liouville_singularity(NU0, -1e-5, 0.0) == math.inf  # decaying exponential
+
+
+def _random_laws(count: int, seed: int) -> list[tuple[float, float, float, float]]:
+    """(nu0, alpha, c0, tau_max) across every branch, up to 90 % of the time to a blow-up."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(count):
+        nu0 = 10 ** rng.uniform(-8, -5)
+        alpha = rng.normal() * 10 ** rng.uniform(-8, -2)
+        c0 = rng.normal() * 10 ** rng.uniform(-6, 2) * (rng.uniform() > 0.05)
+        tau_max = min(0.9 * liouville_singularity(nu0, alpha, c0), 10 ** rng.uniform(-2, 5))
+        out.append((nu0, alpha, c0, tau_max))
+    return out
+
+
+def test_scalar_and_in_place_forms_match_the_array_form() -> None:
+    """The analytic loop's plain-float law and the in-place sampler against the array form:
+    a few ulps (2e-15 relative where the in-place form takes cos/sin instead of the series)."""
+    from core.liouville import (
+        liouville_branch_scalar,
+        liouville_nu_theta_into,
+        liouville_nu_theta_scalar,
+    )
+
+    for nu0, alpha, c0, tau_max in _random_laws(600, 11):
+        tau = np.linspace(0.0, tau_max, 33)
+        nu, theta = liouville_nu_theta(nu0, alpha, c0, tau)
+        scalar = np.array([liouville_nu_theta_scalar(nu0, alpha, c0, float(x)) for x in tau])
+        np.testing.assert_allclose(scalar[:, 0], nu, rtol=2e-15)
+        np.testing.assert_allclose(scalar[:, 1], theta, rtol=2e-15, atol=1e-300)
+        into_nu, into_theta = np.empty(tau.size), np.empty(tau.size)
+        liouville_nu_theta_into(nu0, alpha, c0, tau, into_nu, into_theta)
+        np.testing.assert_allclose(into_nu, nu, rtol=5e-15)
+        np.testing.assert_allclose(into_theta, theta, rtol=5e-15, atol=1e-300)
+        # Per-point parameters (the sampler's repeated form).
+        full = np.full(tau.size, 1.0)
+        liouville_nu_theta_into(nu0 * full, alpha * full, c0 * full, tau, into_nu, into_theta)
+        np.testing.assert_allclose(into_nu, nu, rtol=2e-15)
+        branch, c1, c2 = liouville_branch(3.0, nu0, alpha, c0)
+        b_scalar, c1_scalar, c2_scalar = liouville_branch_scalar(3.0, nu0, alpha, c0)
+        assert branch == b_scalar
+        for a, b in ((c1, c1_scalar), (c2, c2_scalar)):
+            assert (a is None) == (b is None)
+            if a is not None and b is not None:
+                assert b == pytest.approx(a, rel=1e-14)
