@@ -81,6 +81,7 @@ __all__ = [
     "MAX_NODES",
     "MAX_FORWARD_SOLVES",
     "HUBER_C",
+    "position_set",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -351,7 +352,7 @@ def _cumulative(grid: _Grid, values: FloatArray) -> FloatArray:
     ends = loc[:, -1, :]
     start = np.cumsum(ends, axis=0) - ends
     loc += start[:, None, :]
-    return loc.reshape(values.shape)
+    return np.asarray(loc.reshape(values.shape))
 
 
 def _at_nodes(grid: _Grid, values: FloatArray) -> FloatArray:
@@ -599,8 +600,9 @@ def readable_null_space(null: FloatArray, units: FloatArray | None = None) -> Fl
     """
     if null.shape[0] == 0:
         return null.copy()
-    a = null * (1.0 if units is None else units)[None, :]  # SI -> weights per unit
-    a = a / np.abs(a).max(axis=1, keepdims=True)
+    scale = np.ones(null.shape[1]) if units is None else np.asarray(units, dtype=float)
+    a = np.array(null / scale[None, :])  # SI -> weights per unit of each parameter
+    a /= np.abs(a).max(axis=1, keepdims=True)
     rows, cols = a.shape
     r = 0
     for c in range(cols):
@@ -618,14 +620,14 @@ def readable_null_space(null: FloatArray, units: FloatArray | None = None) -> Fl
     a = a[:r]
     a /= np.abs(a).max(axis=1, keepdims=True)
     a[np.abs(a) < 1e-9] = 0.0
-    return a
+    return np.asarray(a, dtype=np.float64)
 
 
 def _observability(
     js: FloatArray, d: FloatArray, units: FloatArray | None
-) -> tuple[Observability, FloatArray, FloatArray, FloatArray, int]:
-    """SVD of the scaled whitened Jacobian ``js``; returns the observability and ``u, s, vt``."""
-    u, s, vt = np.linalg.svd(js, full_matrices=False)
+) -> tuple[Observability, FloatArray, FloatArray, int]:
+    """SVD of the scaled whitened Jacobian ``js``: the observability, ``s``, ``vt``, rank."""
+    s, vt = _svd(js)
     p = js.shape[1]
     smax = float(s[0]) if s.size else 0.0
     rank = int(np.sum(s > RANK_RTOL * smax)) if smax > 0.0 else 0
@@ -637,7 +639,16 @@ def _observability(
     full = np.zeros(p)
     full[: s.size] = s
     obs = Observability(rank, full, cond, readable, estimable)
-    return obs, u, s, vt, rank
+    return obs, s, vt, rank
+
+
+def _svd(js: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Singular values and right vectors of a tall matrix, through its R factor (the left
+    vectors are never needed: ``U^T r = S^-1 V^T J^T r``)."""
+    if js.shape[0] > 2 * js.shape[1]:
+        js = np.asarray(np.linalg.qr(js, mode="r"))
+    _, s, vt = np.linalg.svd(js, full_matrices=False)
+    return np.asarray(s), np.asarray(vt)
 
 
 def _scaling(jw: FloatArray) -> FloatArray:
@@ -718,7 +729,7 @@ def plan_test(problem: IdentificationProblem, units: FloatArray | None = None) -
     weights = [np.ones(e.mask.shape) for e in exps]
     _, jw = _stack(exps, evals, weights)
     d = _scaling(jw)
-    obs, _, s, vt, rank = _observability(jw * d[None, :], d, units)
+    obs, s, vt, rank = _observability(jw * d[None, :], d, units)
     cov, se, corr = _covariance(vt, s, rank, d, obs.estimable, 1.0)
     return TestPlan(params, se, cov, corr, int(jw.shape[0]), obs)
 
@@ -771,10 +782,11 @@ def identify(problem: IdentificationProblem, units: FloatArray | None = None) ->
 
     def gn_step(rw: FloatArray, jw: FloatArray) -> tuple[FloatArray, float]:
         d = _scaling(jw)
-        u, s, vt = np.linalg.svd(jw * d[None, :], full_matrices=False)
+        js = jw * d[None, :]
+        s, vt = _svd(js)
         smax = float(s[0]) if s.size else 0.0
         rank = int(np.sum(s > RANK_RTOL * smax)) if smax > 0.0 else 0
-        proj = u[:, :rank].T @ rw
+        proj = (vt[:rank] @ (js.T @ rw)) / s[:rank]  # U_r^T rw
         step = d * (vt[:rank].T @ (proj / s[:rank]))
         return step, float(np.linalg.norm(proj))
 
@@ -818,7 +830,7 @@ def identify(problem: IdentificationProblem, units: FloatArray | None = None) ->
         weights = new_weights
     coefs = _with(coefs0, params, x)
     d = _scaling(jw)
-    obs, _, s, vt, rank = _observability(jw * d[None, :], d, units)
+    obs, s, vt, rank = _observability(jw * d[None, :], d, units)
     used = int(sum(int(np.sum(w[e.mask] > 0.0)) for e, w in zip(exps, weights, strict=True)))
     dof = used - rank
     reduced = chi2 / dof if dof > 0 else math.nan
@@ -888,3 +900,64 @@ def _residuals(
         readings=int(r.size),
         rejected=tuple(rejected),
     )
+
+
+# --------------------------------------------------------------------------------------------
+# Ready-made position sets of a three-axis platform at rest.
+
+_AXES = "xyz"
+
+
+def _c_np(up: FloatArray, north: FloatArray, heading_rad: float = 0.0) -> FloatArray:
+    """``C_np`` with the platform vector ``up`` (platform coordinates) pointing up and ``north``
+    pointing North, then the whole platform turned by ``heading_rad`` about Down."""
+    down = -np.asarray(up, dtype=float)
+    n = np.asarray(north, dtype=float)
+    east = np.cross(down, n)
+    c_pn = np.column_stack([n, east, down])
+    c, s = math.cos(heading_rad), math.sin(heading_rad)
+    rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    return np.asarray(rz @ c_pn.T)
+
+
+def _signed(axis: int, sign: float) -> FloatArray:
+    v = np.zeros(3)
+    v[axis] = sign
+    return v
+
+
+def position_set(kind: str, *, axis: str = "x", steps: int = 8) -> list[tuple[str, FloatArray]]:
+    """Named attitudes ``C_np`` of a ready-made test.
+
+    ``six``: each platform axis up, then down (the next axis cyclically pointing North);
+    ``twelve``: the six, and each turned 90 deg about the vertical; ``twentyfour``: every one
+    of the 24 axis-aligned attitudes (6 axes up x 4 headings, 90 deg apart); ``tumble``: the
+    platform turned about its ``axis`` (held horizontal, pointing North) in ``steps`` equal
+    steps of 360 / steps deg, starting with the next axis cyclically up.
+    """
+    out: list[tuple[str, FloatArray]] = []
+    if kind == "tumble":
+        if axis not in _AXES:
+            raise InputError("positions.tumble.axis", "must be x, y or z")
+        if not 2 <= steps <= 360:
+            raise InputError("positions.tumble.steps", "must be in [2, 360]")
+        a = _AXES.index(axis)
+        b, c = (a + 1) % 3, (a + 2) % 3
+        for k in range(steps):
+            ang = 2.0 * math.pi * k / steps
+            up = math.cos(ang) * _signed(b, 1.0) + math.sin(ang) * _signed(c, 1.0)
+            deg = 360.0 * k / steps
+            out.append((f"tumble-{axis}-{deg:g}deg", _c_np(up, _signed(a, 1.0))))
+        return out
+    headings = {"six": [0.0], "twelve": [0.0, 90.0], "twentyfour": [0.0, 90.0, 180.0, 270.0]}
+    if kind not in headings:
+        raise InputError("positions", "must be six, twelve, twentyfour or a tumble")
+    for heading in headings[kind]:
+        for a in range(3):
+            for sign, word in ((1.0, "up"), (-1.0, "down")):
+                north = _signed((a + 1) % 3, 1.0)
+                name = f"{_AXES[a]}-{word}"
+                if kind != "six":
+                    name += f"-{heading:g}deg"
+                out.append((name, _c_np(_signed(a, sign), north, math.radians(heading))))
+    return out
