@@ -4,16 +4,26 @@ from __future__ import annotations
 
 from typing import Annotated, Any
 
-from fastapi import APIRouter, Depends, Header, Path
+from fastapi import APIRouter, Depends, Header, Path, Query
 from starlette.requests import Request
 from starlette.responses import Response
 
 from api_schemas import PROBLEM_MEDIA_TYPE, SEED_SCENARIO_REQUEST, Prediction
-from app.body import read_limited_body
+from app.body import ReceivedBody, read_limited_body
 from app.cache import Layer
+from app.csv_format import (
+    CSV_MEDIA_TYPE,
+    AngleUnit,
+    DisplayUnits,
+    RateUnit,
+    prediction_csv,
+    wants_csv,
+)
 from app.deps import ServiceDep
 from app.errors import ProblemException
+from app.histories import decode_history, inline_history_ids, named_history_id, stored_history
 from app.security import require_api_key
+from app.service import PredictionService
 
 __all__ = ["router"]
 
@@ -122,19 +132,74 @@ def _matches(if_none_match: str, key: str) -> bool:
     return False
 
 
-def _prediction_response(
-    key: str, document: bytes, layer: Layer | None, stored: bool | None = None
+AngleUnitQuery = Annotated[
+    AngleUnit,
+    Query(description="CSV (Accept: text/csv) and plots: angles in rad, deg, arcmin or arcsec."),
+]
+RateUnitQuery = Annotated[
+    RateUnit, Query(description="CSV (Accept: text/csv) and plots: rates in rad/s or deg/h.")
+]
+CSV_ROWS_ON_LOOP = 2_000
+"""Documents up to about this many rows are written as CSV on the event loop (well under a
+millisecond); larger ones in a thread."""
+
+
+async def _prediction_response(
+    service: PredictionService,
+    key: str,
+    document: bytes,
+    layer: Layer | None,
+    stored: bool | None = None,
+    *,
+    csv: DisplayUnits | None = None,
 ) -> Response:
+    """The document as JSON, or as CSV in the display units ``csv`` (same ETag: ``Vary``)."""
     headers = {
         "ETag": _etag(key),
         "X-Cache": "miss" if layer is None else "hit",
         "Content-Location": f"{router.prefix}/{key}",
+        "Vary": "Accept",
     }
     if layer is not None:
         headers["X-Cache-Layer"] = layer
     elif stored is not None:
         headers["X-Cache-Stored"] = "yes" if stored else "no"
-    return Response(document, media_type="application/json", headers=headers)
+    if csv is None:
+        return Response(document, media_type="application/json", headers=headers)
+    if len(document) < CSV_ROWS_ON_LOOP * 300:
+        text = prediction_csv(document, csv)
+    else:
+        text = await service.pool.run_in_thread(prediction_csv, document, csv)
+    headers["Content-Disposition"] = f'inline; filename="prediction-{key[:12]}.csv"'
+    return Response(text, media_type=f"{CSV_MEDIA_TYPE}; header=present", headers=headers)
+
+
+async def _resolve_history_id(service: PredictionService, body: ReceivedBody) -> ReceivedBody:
+    """A body naming an uploaded history by id, with the stored samples put inline (an id not
+    held is left for validation, which refuses it at acceleration.history_id)."""
+    if body.data is None:
+        return body
+    history_id = named_history_id(body.data)
+    if history_id is None:
+        return body
+    value = await stored_history(service.cache, history_id)
+    if value is None:
+        return body
+    stored = await service.pool.run_in_thread(decode_history, value)
+    data = await service.pool.run_in_thread(inline_history_ids, body.data, stored)
+    return ReceivedBody(len(data), data=data)
+
+
+_CSV_CONTENT = {
+    CSV_MEDIA_TYPE: {
+        "schema": {"type": "string"},
+        "example": "t_s,nu_rad_s,omega_platform_x_rad_s,...\n0.0,1.2e-6,...\n",
+    }
+}
+_RESULT_DESCRIPTION = (
+    "The prediction: JSON (SI), or with Accept: text/csv one row per output time, columns "
+    "named with their units (t_s, nu_rad_s or nu_deg_h, ..., drift_angle_x_arcsec...)."
+)
 
 
 @router.post(
@@ -143,7 +208,12 @@ def _prediction_response(
     summary="Predict the platform drift",
     response_model=None,
     responses={
-        200: {"model": Prediction, "description": "The prediction.", "headers": _RESULT_HEADERS},
+        200: {
+            "model": Prediction,
+            "description": _RESULT_DESCRIPTION,
+            "headers": _RESULT_HEADERS,
+            "content": _CSV_CONTENT,
+        },
         413: _problem("The body is larger than the configured limit."),
         415: _problem(
             "The body is not plain JSON: another media type, a charset other than UTF-8, or a "
@@ -159,7 +229,12 @@ def _prediction_response(
     },
     openapi_extra={"requestBody": _REQUEST_BODY},
 )
-async def predict_drift(request: Request, service: ServiceDep) -> Response:
+async def predict_drift(
+    request: Request,
+    service: ServiceDep,
+    angle_unit: AngleUnitQuery = "rad",
+    rate_unit: RateUnitQuery = "rad/s",
+) -> Response:
     """Predict the platform drift over the output grid (cached by the request's hash, its id)."""
     content_types = request.headers.getlist("content-type")
     if len(content_types) > 1:
@@ -171,6 +246,7 @@ async def predict_drift(request: Request, service: ServiceDep) -> Response:
     body = await read_limited_body(
         request, service.max_body_bytes, service.spool, service.inline_bytes
     )
+    body = await _resolve_history_id(service, body)
     result = await service.predict(body)
     stored: bool | None = None
     if result.layer is None:
@@ -181,7 +257,10 @@ async def predict_drift(request: Request, service: ServiceDep) -> Response:
             if isinstance(reported, bool)
             else service.cache.would_store(len(result.document))
         )
-    return _prediction_response(result.key, result.document, result.layer, stored)
+    csv = DisplayUnits(angle_unit, rate_unit) if wants_csv(request.headers.get("accept")) else None
+    return await _prediction_response(
+        service, result.key, result.document, result.layer, stored, csv=csv
+    )
 
 
 @router.get(
@@ -190,7 +269,12 @@ async def predict_drift(request: Request, service: ServiceDep) -> Response:
     summary="Fetch a cached prediction",
     response_model=None,
     responses={
-        200: {"model": Prediction, "description": "The prediction.", "headers": _RESULT_HEADERS},
+        200: {
+            "model": Prediction,
+            "description": _RESULT_DESCRIPTION,
+            "headers": _RESULT_HEADERS,
+            "content": _CSV_CONTENT,
+        },
         304: {"description": "Not modified: If-None-Match names this prediction."},
         401: _problem("An API key is required and was missing or wrong."),
         404: _problem("No prediction with this id is cached."),
@@ -198,16 +282,20 @@ async def predict_drift(request: Request, service: ServiceDep) -> Response:
     },
 )
 async def get_prediction(
+    request: Request,
     service: ServiceDep,
     id: Annotated[str, Path(description="Prediction id (SHA-256 hex) from predict_drift.")],
     if_none_match: Annotated[
         str | None, Header(description="ETag(s) the client holds; a match answers 304.")
     ] = None,
+    angle_unit: AngleUnitQuery = "rad",
+    rate_unit: RateUnitQuery = "rad/s",
 ) -> Response:
     """Fetch a prediction computed earlier, by its id (it may have been evicted: then 404)."""
     hit = await service.lookup(id)
     if hit is None:
         raise ProblemException(404, "Not Found", "no cached prediction with this id")
     if if_none_match is not None and _matches(if_none_match, id):
-        return Response(status_code=304, headers={"ETag": _etag(id)})
-    return _prediction_response(id, hit.value, hit.layer)
+        return Response(status_code=304, headers={"ETag": _etag(id), "Vary": "Accept"})
+    csv = DisplayUnits(angle_unit, rate_unit) if wants_csv(request.headers.get("accept")) else None
+    return await _prediction_response(service, id, hit.value, hit.layer, csv=csv)

@@ -1,0 +1,168 @@
+"""``/v1/histories``: upload an acceleration history as CSV, for predictions to name by id."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Any
+
+import orjson
+from fastapi import APIRouter, Depends, Query
+from fastapi import Path as PathParam
+from pydantic import BaseModel, Field
+from starlette.requests import Request
+from starlette.responses import Response
+
+from api_schemas import PROBLEM_MEDIA_TYPE
+from api_schemas.units import AccelerationUnit
+from app.body import read_limited_body
+from app.deps import ServiceDep
+from app.errors import ProblemException
+from app.histories import (
+    decode_history,
+    encode_history,
+    history_key,
+    parse_history_csv,
+    stored_history,
+)
+from app.security import require_api_key
+from app.service import PredictionService
+
+__all__ = ["router", "StoredHistory"]
+
+router = APIRouter(
+    prefix="/v1/histories",
+    tags=["histories"],
+    dependencies=[Depends(require_api_key("v1"))],
+)
+
+_PROBLEM = {"content": {PROBLEM_MEDIA_TYPE: {"schema": {"$ref": "#/components/schemas/Problem"}}}}
+_EXAMPLE_CSV = "t_s,a_n_g,a_e_g,a_d_g\n0,0,0,-1\n10,0.001,0,-1\n20,0,0.001,-1\n"
+
+
+class StoredHistory(BaseModel):
+    """An uploaded history: name it in a prediction as ``acceleration.history_id``."""
+
+    id: str = Field(description="SHA-256 (hex) of the unit and samples: the history_id.")
+    samples: int = Field(description="Number of samples.")
+    t_start_s: float = Field(description="First sample time, s.")
+    t_end_s: float = Field(description="Last sample time, s.")
+    unit: AccelerationUnit = Field(description="Unit of the components, as uploaded.")
+
+
+_REQUEST_BODY = {
+    "required": True,
+    "description": (
+        "CSV: a header t_s,a_n,a_e,a_d (any order; a_n_g... or a_n_m_s2... give the unit), then "
+        "one sample per line. Blank lines and lines starting with # are skipped."
+    ),
+    "content": {"text/csv": {"schema": {"type": "string"}, "example": _EXAMPLE_CSV}},
+}
+
+
+def _check_csv_headers(request: Request) -> None:
+    types = request.headers.getlist("content-type")
+    media = types[0].split(";")[0].strip().lower() if len(types) == 1 else ""
+    if len(types) > 1 or (types and media not in ("text/csv", "text/plain", "")):
+        raise ProblemException(
+            415,
+            "Unsupported Media Type",
+            "send the history as text/csv",
+            problem="unsupported-media-type",
+        )
+    encodings = [
+        e.strip().lower()
+        for v in request.headers.getlist("content-encoding")
+        for e in v.split(",")
+        if e.strip()
+    ]
+    if any(e != "identity" for e in encodings):
+        raise ProblemException(
+            415,
+            "Unsupported Media Type",
+            "send the CSV as plain (identity) text/csv",
+            problem="unsupported-media-type",
+        )
+
+
+async def _body_bytes(request: Request, service: PredictionService) -> bytes:
+    body = await read_limited_body(
+        request, service.max_body_bytes, service.spool, service.inline_bytes
+    )
+    if body.data is not None:
+        return body.data
+    assert body.path is not None
+    path: Path = body.path
+    try:
+        return await service.pool.run_in_thread(path.read_bytes)
+    finally:
+        path.unlink(missing_ok=True)
+
+
+@router.post(
+    "",
+    operation_id="upload_history",
+    summary="Upload an acceleration history (CSV)",
+    status_code=201,
+    response_model=StoredHistory,
+    responses={
+        401: {"description": "An API key is required and was missing or wrong.", **_PROBLEM},
+        413: {
+            "description": "The body is larger than the limit, or too large to keep.",
+            **_PROBLEM,
+        },
+        415: {"description": "The body is not text/csv.", **_PROBLEM},
+        422: {"description": "Bad CSV: the error names the line and the column.", **_PROBLEM},
+    },
+    openapi_extra={"requestBody": _REQUEST_BODY},
+)
+async def upload_history(
+    request: Request,
+    service: ServiceDep,
+    unit: Annotated[
+        AccelerationUnit | None,
+        Query(description="Unit of a_n, a_e, a_d when the header names do not say (m/s^2)."),
+    ] = None,
+) -> Response:
+    """Keep a history in the cache (as predictions are kept) and answer its id."""
+    _check_csv_headers(request)
+    data = await _body_bytes(request, service)
+    parsed = await service.pool.run_in_thread(
+        parse_history_csv, data, unit, service.limits.max_samples
+    )
+    history_id, stored = await service.pool.run_in_thread(encode_history, parsed)
+    if not await service.cache.put(history_key(history_id), stored):
+        raise ProblemException(
+            413,
+            "Request body too large",
+            f"the history takes {len(stored)} bytes, more than the cache keeps in one entry",
+            problem="body-too-large",
+        )
+    summary = parsed.summary(history_id)
+    return Response(
+        orjson.dumps(summary),
+        status_code=201,
+        media_type="application/json",
+        headers={"Location": f"{router.prefix}/{history_id}"},
+    )
+
+
+@router.get(
+    "/{id}",
+    operation_id="get_history",
+    summary="Describe an uploaded history",
+    response_model=StoredHistory,
+    responses={
+        401: {"description": "An API key is required and was missing or wrong.", **_PROBLEM},
+        404: {"description": "No history with this id is held (or it was evicted).", **_PROBLEM},
+    },
+)
+async def get_history(
+    service: ServiceDep,
+    id: Annotated[str, PathParam(description="History id from upload_history.")],
+) -> dict[str, Any]:
+    """Whether a history is still held, and what it holds."""
+    value = await stored_history(service.cache, id)
+    if value is None:
+        raise ProblemException(404, "Not Found", "no history with this id is held")
+    parsed = await service.pool.run_in_thread(decode_history, value)
+    return parsed.summary(id)
