@@ -40,10 +40,6 @@ STATS = {
 }
 
 
-def _grid_arg(t: np.ndarray) -> np.ndarray:
-    return np.asarray(t, dtype=float)
-
-
 def deviations(sol: core.DriftSolution, ref: core.DriftSolution) -> dict[str, float]:
     nu = float(np.max(ref.nu_rad_s))
     nu = nu if nu > 0.0 else 1.0
@@ -64,7 +60,7 @@ def check_against_reference(
     model: core.PlatformModel, t: np.ndarray, bound: float = 1e-9
 ) -> core.DriftSolution:
     problem = compile_model(model)
-    t = _grid_arg(t)
+    t = np.asarray(t, dtype=float)
     sol = solve_picard(problem, t)
     ref = solve_reference(problem, t)
     assert sol.method == "picard"
@@ -80,9 +76,8 @@ def check_against_reference(
 def with_history(t_h: np.ndarray, a: np.ndarray, kind: str, **kw: Any) -> core.PlatformModel:
     base = seed_scenario()
     drift = kw.pop("drift", base.drift)
-    return core.PlatformModel(
-        base.site, base.attitude_np, drift, core.AccelerationHistory(t_h, a, kind), **kw
-    )  # type: ignore[arg-type]
+    history = core.AccelerationHistory(t_h, a, kind)  # type: ignore[arg-type]
+    return core.PlatformModel(base.site, base.attitude_np, drift, history, **kw)
 
 
 @pytest.mark.parametrize("horizon_s", [1e3, 1e4, 1e5])
