@@ -16,7 +16,7 @@ from app.logs import configure_logging
 from app.metrics import mark_process_dead
 from app.middleware import REQUEST_ID_HEADER, RequestFraming, RequestObservation
 from app.openapi import API_DESCRIPTION, build_openapi
-from app.routers import health, histories, metrics, predictions
+from app.routers import health, histories, metrics, plots, predictions
 from app.security import ApiKeys
 from app.service import PredictionService
 from app.settings import Settings
@@ -98,6 +98,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(metrics.router)
     app.include_router(predictions.router)
     app.include_router(histories.router)
+    app.include_router(plots.router)
     if settings.cors_origins:
         app.add_middleware(
             CORSMiddleware,
