@@ -357,8 +357,9 @@ def _cumulative(grid: _Grid, values: FloatArray) -> FloatArray:
 
 def _at_nodes(grid: _Grid, values: FloatArray) -> FloatArray:
     """(w, n, ...) node values -> (len(t_all), ...) in the shared-endpoint layout."""
-    w = values.shape[0]
-    return np.concatenate([values[:, :-1].reshape(-1, *values.shape[2:]), values[w - 1, -1:]])
+    w, n = values.shape[:2]
+    body = values[:, :-1].reshape(w * (n - 1), *values.shape[2:])
+    return np.concatenate([body, values[w - 1, -1:]])
 
 
 # --------------------------------------------------------------------------------------------
@@ -493,18 +494,20 @@ def _evaluate(
         jac = _at_nodes(grid, y)[grid.reading_nodes]
         return phi_read, jac
     omega = mono @ coefs  # (N, 3)
-    g_mat = np.einsum("nki,nkl->nil", np.broadcast_to(coefs, (w * n, *coefs.shape)), grad)
+    g_mat = np.einsum("ki,nkl->nil", coefs, grad)  # dP/df
     a_mat = g_mat @ _skew(f.reshape(-1, 3)) - _skew(omega)  # (N, 3, 3)
     a_mat = a_mat.reshape(w, n, 3, 3)
     m4 = m_mat.reshape(w, n, 3, p_count)
     scale = float(np.abs(y).max()) if y.size else 0.0
-    for _ in range(MAX_VARIATIONAL_SWEEPS):
+    settled = p_count == 0
+    for _ in range(MAX_VARIATIONAL_SWEEPS if p_count else 0):
         new = _cumulative(grid, np.einsum("wnij,wnjp->wnip", a_mat, y) + m4)
         change = float(np.abs(new - y).max())
         y = new
         if change <= 1e-14 * max(scale, 1e-300):
+            settled = True
             break
-    else:
+    if not settled:
         raise WorkLimitError(
             "terms",
             "the variational equations did not contract: the drift turns the platform too far"
