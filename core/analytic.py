@@ -1024,23 +1024,32 @@ def _sample(
                 nu,
                 theta,
             )
+        # out.omega_i is the scratch space for cos and sin of theta / 2 until it is written:
+        # each interval's quaternion q_k cos + p_k sin is then one small matrix product.
+        scratch = out.omega_i[part]
         half = np.multiply(theta, 0.5, out=tau)  # tau is no longer needed
-        ch = np.cos(half)
-        sh = np.sin(half, out=half)
-        w = np.empty(ch.size)
+        np.cos(half, out=scratch[:, 0])
+        np.sin(half, out=scratch[:, 1])
+        w = half  # reused: the scalar parts of the quaternions
         at = 0
         for i, n in zip(range(first, last + 1), counts, strict=True):
-            q_k, p_k, direction = consts[i]
+            q_k, p_k, _ = consts[i]
             span = slice(at, at + n)
-            grid = slice(block_lo + at, block_lo + at + n)
-            nu_col = nu[span, None]
-            np.multiply(nu_col, intervals[busy[i]].axis, out=out.omega_p[grid])
-            np.multiply(nu_col, direction, out=out.omega_i[grid])
-            w[span] = ch[span] * q_k[0] + sh[span] * p_k[0]
-            np.multiply(ch[span, None], q_k[1:], out=phi[span])
-            phi[span] += sh[span, None] * p_k[1:]
+            hs = scratch[span, :2]
+            np.dot(hs, np.stack([q_k[1:], p_k[1:]]), out=phi[span])
+            np.dot(hs, np.array([q_k[0], p_k[0]]), out=w[span])
+            np.multiply(
+                nu[span, None],
+                intervals[busy[i]].axis,
+                out=out.omega_p[block_lo + at : block_lo + at + n],
+            )
             at += n
         _rotvec_in_place(w, phi)
+        at = 0
+        for i, n in zip(range(first, last + 1), counts, strict=True):
+            span = slice(at, at + n)
+            np.multiply(nu[span, None], consts[i][2], out=scratch[span])
+            at += n
         if first == last:
             theta += a0[first]
         else:

@@ -291,36 +291,43 @@ def liouville_nu_theta_into(
 ) -> None:
     """:func:`liouville_nu_theta` written into ``nu_out`` and ``theta_out`` (shaped like ``tau``).
 
-    In the physical regime (``|q tau^2| < 0.1`` everywhere) the series is summed in place, with
-    two temporaries the size of ``tau``; elsewhere it falls back to the general function.
+    In the physical regime (``|q tau^2| < 0.1`` everywhere) the result is computed in place
+    with one or two temporaries the size of ``tau``: with scalar parameters by
+    ``C = cos(k tau)`` (``cosh``), ``S = sin(k tau) / k`` (``sinh``), which are as accurate as
+    the series there (no cancellation, no overflow) and take a few calls; with per-point
+    parameters by the series. Elsewhere it falls back to the general function.
     """
+    if np.ndim(nu0) == 0 and np.ndim(alpha) == 0 and np.ndim(c0) == 0:
+        n0, a, c = float(nu0), float(alpha), float(c0)
+        qs = a * a - 0.5 * c * n0
+        t_max = max(abs(float(tau[0])), abs(float(tau[-1]))) if tau.size else 0.0
+        if not abs(qs) * t_max * t_max < _SERIES_LIMIT:  # tau is sorted: its ends bound it
+            nu_out[...], theta_out[...] = liouville_nu_theta(n0, a, c, tau)
+            return
+        if qs == 0.0:
+            big_c = np.ones(tau.shape)
+            big_s = theta_out
+            big_s[...] = tau
+            ratio = a
+            k = 1.0
+        else:
+            k = math.sqrt(abs(qs))
+            kt = np.multiply(tau, k, out=nu_out)
+            big_c = np.cos(kt) if qs < 0.0 else np.cosh(kt)
+            big_s = np.sin(kt, out=theta_out) if qs < 0.0 else np.sinh(kt, out=theta_out)
+            ratio = a / k  # big_s is S k
+        tmp = np.multiply(big_s, ratio)
+        big_c -= tmp  # s = C - alpha S
+        np.multiply(big_c, big_c, out=tmp)
+        np.divide(n0, tmp, out=nu_out)  # nu = nu0 / s^2
+        big_s *= n0 / k
+        big_s /= big_c  # theta = nu0 S / s
+        return
     q = alpha * alpha - 0.5 * c0 * nu0
     x = q * tau * tau
     x_max = float(np.max(np.abs(x))) if x.size else 0.0
     if not x_max < _SERIES_LIMIT:
         nu_out[...], theta_out[...] = liouville_nu_theta(nu0, alpha, c0, tau)
-        return
-    if np.ndim(q) == 0:
-        # One law for the whole slice: C = cos(k tau) (cosh), S = sin(k tau) / k (sinh) are
-        # as accurate as the series here (no cancellation for |q tau^2| < 0.1, no overflow)
-        # and take four calls instead of four per series term.
-        qs = float(q)
-        if qs == 0.0:
-            c_sum = np.ones(tau.shape)
-            big_s = theta_out
-            big_s[...] = tau
-        else:
-            k = math.sqrt(abs(qs))
-            kt = np.multiply(tau, k, out=nu_out)
-            c_sum = np.cos(kt) if qs < 0.0 else np.cosh(kt)
-            big_s = np.sin(kt, out=theta_out) if qs < 0.0 else np.sinh(kt, out=theta_out)
-            big_s /= k
-        np.multiply(alpha, big_s, out=x)
-        c_sum -= x  # s = C - alpha S
-        np.multiply(c_sum, c_sum, out=x)
-        np.divide(nu0, x, out=nu_out)  # nu = nu0 / s^2
-        big_s *= nu0
-        big_s /= c_sum  # theta = nu0 S / s
         return
     terms = _series_terms(x_max)
     c_sum = np.full(tau.shape, _C_COEF[-terms])
