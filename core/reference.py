@@ -25,6 +25,8 @@ __all__ = ["solve_reference"]
 FloatArray = NDArray[np.float64]
 
 
+_SHORT_SEGMENT_S = 1e-3  # one DOP853 step of 1e-3 s errs by ~(1e-3 * max rate)^9: nothing
+
 MAX_RHS_EVALUATIONS = 1_000_000
 """Work budget of one reference run (about half a minute here); beyond it the run stops with
 :class:`WorkLimitError` rather than running unbounded."""
@@ -107,8 +109,11 @@ def solve_reference(
         seg = replace(problem, history=problem.history.frozen_at(a)) if stepped else problem
         rhs = _rhs(seg, budget)
         if b > a:
+            # A very short segment (close samples) is one step: scipy's first-step guess divides
+            # by the step and overflows for spans like 1e-300 s.
+            short = {"first_step": b - a} if b - a < _SHORT_SEGMENT_S else {}
             sol = solve_ivp(
-                rhs, (a, b), y, method="DOP853", rtol=rtol, atol=atol, dense_output=True
+                rhs, (a, b), y, method="DOP853", rtol=rtol, atol=atol, dense_output=True, **short
             )
             if not sol.success:
                 raise GyrodriftError(

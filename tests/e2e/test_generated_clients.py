@@ -51,30 +51,30 @@ def test_openapi_python_client_calls_both_operations(server: Server, tmp_path: P
         get: Any = importlib.import_module(f"{package}.api.predictions.get_prediction")
         models: Any = importlib.import_module(f"{package}.models")
 
-        client = client_mod.Client(base_url=server.base_url, timeout=httpx.Timeout(60.0))
-        body = models.PredictionRequest.from_dict(SEED_SCENARIO_REQUEST)
-        response = predict.sync_detailed(client=client, body=body)
-        assert response.status_code == 200, response.content[:500]
-        prediction = response.parsed
-        assert isinstance(prediction, models.Prediction)
-        assert len(prediction.t_s) == 101 and len(prediction.omega_platform_rad_s.x) == 101
-        assert prediction.intervals and prediction.intervals[0].t_start_s == 0.0
-        assert response.headers["etag"] == f'"{prediction.id}"'
+        with client_mod.Client(base_url=server.base_url, timeout=httpx.Timeout(60.0)) as client:
+            body = models.PredictionRequest.from_dict(SEED_SCENARIO_REQUEST)
+            response = predict.sync_detailed(client=client, body=body)
+            assert response.status_code == 200, response.content[:500]
+            prediction = response.parsed
+            assert isinstance(prediction, models.Prediction)
+            assert len(prediction.t_s) == 101 and len(prediction.omega_platform_rad_s.x) == 101
+            assert prediction.intervals and prediction.intervals[0].t_start_s == 0.0
+            assert response.headers["etag"] == f'"{prediction.id}"'
 
-        fetched = get.sync_detailed(id=prediction.id, client=client)
-        assert fetched.status_code == 200
-        assert fetched.parsed.nu_rad_s == prediction.nu_rad_s
+            fetched = get.sync_detailed(id=prediction.id, client=client)
+            assert fetched.status_code == 200
+            assert fetched.parsed.nu_rad_s == prediction.nu_rad_s
 
-        missing = get.sync_detailed(id="0" * 64, client=client)
-        assert missing.status_code == 404
-        assert isinstance(missing.parsed, models.Problem) and missing.parsed.status == 404
+            missing = get.sync_detailed(id="0" * 64, client=client)
+            assert missing.status_code == 404
+            assert isinstance(missing.parsed, models.Problem) and missing.parsed.status == 404
 
-        bad = models.PredictionRequest.from_dict(
-            SEED_SCENARIO_REQUEST | {"site": {"latitude_deg": 91.0}}
-        )
-        rejected = predict.sync_detailed(client=client, body=bad)
-        assert rejected.status_code == 422
-        assert rejected.parsed.errors[0].loc == ["body", "site", "latitude_deg"]
+            bad = models.PredictionRequest.from_dict(
+                SEED_SCENARIO_REQUEST | {"site": {"latitude_deg": 91.0}}
+            )
+            rejected = predict.sync_detailed(client=client, body=bad)
+            assert rejected.status_code == 422
+            assert rejected.parsed.errors[0].loc == ["body", "site", "latitude_deg"]
     finally:
         sys.path.remove(str(tmp_path))
         for name in [m for m in sys.modules if m.startswith(package)]:
