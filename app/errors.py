@@ -12,7 +12,7 @@ import orjson
 from fastapi import FastAPI
 from fastapi.exceptions import RequestValidationError
 from starlette.exceptions import HTTPException as StarletteHTTPException
-from starlette.requests import Request
+from starlette.requests import ClientDisconnect, Request
 from starlette.responses import Response
 
 from api_schemas import PROBLEM_MEDIA_TYPE, PROBLEM_TYPES, FieldError, InvalidRequest
@@ -174,7 +174,15 @@ async def _on_unexpected(request: Request, exc: Exception) -> Response:
     )
 
 
+async def _on_disconnect(request: Request, exc: Exception) -> Response:
+    # The client went away while its body was being read: nobody is left to answer, and it is
+    # not an error of the service.
+    log.info("client disconnected during %s %s", request.method, request.url.path)
+    return problem_response(400, "the client disconnected before sending the whole body")
+
+
 def install_error_handlers(app: FastAPI) -> None:
+    app.add_exception_handler(ClientDisconnect, _on_disconnect)
     app.add_exception_handler(ProblemException, _on_problem)
     app.add_exception_handler(InvalidRequest, _on_invalid_request)
     app.add_exception_handler(RequestValidationError, _on_request_validation)

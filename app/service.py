@@ -17,7 +17,9 @@ Where the steps run, by size:
 
 from __future__ import annotations
 
+import hashlib
 import re
+from collections import OrderedDict
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -57,6 +59,11 @@ class PredictionResult:
         return self.layer is not None
 
 
+BODY_KEYS_REMEMBERED = 4096
+"""Digests of recent inline bodies and their keys, kept so that a repeated request skips the
+parse (about 64 bytes each)."""
+
+
 class PredictionService:
     """What the routes call; owns the cache, the single-flight table and the pool."""
 
@@ -70,6 +77,7 @@ class PredictionService:
         self.pool = pool
         self.flights: SingleFlight[tuple[bytes, Layer | None]] = SingleFlight()
         self._local = CapacityLimiter(1)
+        self._keys_by_body: OrderedDict[bytes, str] = OrderedDict()
 
     @property
     def spool(self) -> Path:
@@ -94,9 +102,35 @@ class PredictionService:
         finally:
             body.path.unlink(missing_ok=True)
 
+    def _known_key(self, digest: bytes) -> str | None:
+        key = self._keys_by_body.get(digest)
+        if key is not None:
+            self._keys_by_body.move_to_end(digest)
+        return key
+
+    def _remember_key(self, digest: bytes, key: str) -> None:
+        self._keys_by_body[digest] = key
+        if len(self._keys_by_body) > BODY_KEYS_REMEMBERED:
+            self._keys_by_body.popitem(last=False)
+
     async def predict(self, body: ReceivedBody) -> PredictionResult:
-        """The ``Prediction`` document for a request body (from the cache when it can)."""
+        """The ``Prediction`` document for a request body (from the cache when it can).
+
+        A body sent before, byte for byte, is not parsed again: its digest names its key (the
+        key is a function of the body and of this process's fixed limits), and a cache hit is
+        answered from that alone.
+        """
+        digest = None
+        if body.data is not None:
+            digest = hashlib.blake2b(body.data, digest_size=32).digest()
+            known = self._known_key(digest)
+            if known is not None:
+                hit = await self.cache.lookup(known)
+                if hit is not None:
+                    return PredictionResult(known, hit.value, hit.layer)
         job = await self._prepare(body)
+        if digest is not None:
+            self._remember_key(digest, job.key)
         leader = False
         try:
             hit = await self.cache.lookup(job.key)

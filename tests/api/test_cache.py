@@ -5,6 +5,7 @@ from __future__ import annotations
 import asyncio
 import copy
 import hashlib
+import json
 import math
 from typing import Any
 
@@ -243,6 +244,39 @@ async def test_a_result_too_large_to_cache_is_served_uncached_and_evicts_nothing
         assert (await _post(api, big)).headers["x-cache"] == "miss"  # computed again
         by_id = await api.get(f"/v1/predictions/{computed.json()['id']}")
         assert by_id.status_code == 404
+
+
+async def test_a_repeated_body_is_answered_without_parsing_and_recomputed_once_evicted(
+    seed_request: dict[str, Any], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from app import compute
+
+    prepared: list[int] = []
+    real_prepare = compute.prepare
+
+    def counting_prepare(body: bytes, limits: Any) -> Any:
+        prepared.append(len(body))
+        return real_prepare(body, limits)
+
+    monkeypatch.setattr(compute, "prepare", counting_prepare)
+    request = _fresh(seed_request, 34.5)
+    body = json.dumps(request).encode()
+    headers = {"content-type": "application/json"}
+    app = create_app(Settings(compute_processes=0))
+    async with serving(app) as api:
+        prepared.clear()  # the warm-up at start prepares a request of its own
+        first = await api.post("/v1/predictions", content=body, headers=headers)
+        second = await api.post("/v1/predictions", content=body, headers=headers)
+        assert (first.headers["x-cache"], second.headers["x-cache"]) == ("miss", "hit")
+        assert first.content == second.content and len(prepared) == 1  # not parsed again
+        # The same request written otherwise is parsed, and shares the id.
+        spaced = await api.post("/v1/predictions", content=json.dumps(request, indent=1))
+        assert spaced.headers["x-cache"] == "hit" and len(prepared) == 2
+        # Evicted: the remembered key misses, and the body is parsed and computed again.
+        app.state.service.cache.memory._items.clear()
+        third = await api.post("/v1/predictions", content=body, headers=headers)
+        assert third.headers["x-cache"] == "miss" and third.content == first.content
+        assert len(prepared) == 3
 
 
 async def test_single_flight_shares_results_and_errors() -> None:
