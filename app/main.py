@@ -17,6 +17,7 @@ from app.metrics import mark_process_dead
 from app.middleware import REQUEST_ID_HEADER, RequestFraming, RequestObservation
 from app.openapi import API_DESCRIPTION, build_openapi
 from app.routers import health, histories, metrics, plots, predictions
+from app.routers import identifications
 from app.security import ApiKeys
 from app.service import PredictionService
 from app.settings import Settings
@@ -99,6 +100,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(predictions.router)
     app.include_router(histories.router)
     app.include_router(plots.router)
+    app.include_router(identifications.router)
+    app.include_router(identifications.plans)
     if settings.cors_origins:
         app.add_middleware(
             CORSMiddleware,
@@ -121,6 +124,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     )
     app.add_middleware(RequestObservation)  # outermost: sees every request, preflights too
     app.openapi = lambda: build_openapi(app)  # type: ignore[method-assign]
+    identifications.install_openapi(app)
     return app
 
 
