@@ -20,7 +20,15 @@ from typing import Annotated, Any, Literal
 import numpy as np
 import orjson
 from numpy.typing import NDArray
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Discriminator,
+    Field,
+    Tag,
+    ValidationError,
+    field_validator,
+)
 
 import core
 from api_schemas.cache_key import DOCUMENT_VERSION, cache_key
@@ -144,7 +152,15 @@ class AxisSigma(_Strict):
     z: PositiveSigma
 
 
-Sigma = PositiveSigma | AxisSigma
+def _sigma_form(value: Any) -> str:
+    return "axes" if isinstance(value, dict | AxisSigma) else "number"
+
+
+Sigma = Annotated[
+    Annotated[PositiveSigma, Tag("number")] | Annotated[AxisSigma, Tag("axes")],
+    Discriminator(_sigma_form),
+]
+"""One sigma for every reading, or one per axis: errors point at the number or at x/y/z."""
 
 
 class Measurements(_Strict):

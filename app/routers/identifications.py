@@ -1,0 +1,201 @@
+"""``/v1/identifications`` and ``/v1/test-plans``: drift coefficients from bench readings, and
+what a test will determine before it is run."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Annotated, Any
+
+from fastapi import APIRouter, Depends, FastAPI, Header, Path
+from pydantic.json_schema import models_json_schema
+from starlette.requests import Request
+from starlette.responses import Response
+
+from api_schemas import PROBLEM_MEDIA_TYPE
+from api_schemas.identification import (
+    Identification,
+    IdentificationRequest,
+    TestPlan,
+    TestPlanRequest,
+)
+from app.body import read_limited_body
+from app.cache import Layer
+from app.deps import ServiceDep
+from app.errors import ProblemException
+from app.identifications import IdentificationService, get_identification_service
+from app.routers.predictions import check_json_body_headers
+from app.security import require_api_key
+
+__all__ = ["router", "plans", "install_openapi"]
+
+_PREFIX = "/v1/identifications"
+router = APIRouter(
+    prefix=_PREFIX, tags=["identification"], dependencies=[Depends(require_api_key("v1"))]
+)
+plans = APIRouter(
+    prefix="/v1/test-plans", tags=["identification"], dependencies=[Depends(require_api_key("v1"))]
+)
+IdentificationDep = Annotated[IdentificationService, Depends(get_identification_service)]
+
+
+def _problem(description: str) -> dict[str, Any]:
+    return {
+        "description": description,
+        "content": {PROBLEM_MEDIA_TYPE: {"schema": {"$ref": "#/components/schemas/Problem"}}},
+    }
+
+
+_ERRORS: dict[int | str, dict[str, Any]] = {
+    401: _problem("An API key is required and was missing or wrong."),
+    413: _problem("The body is larger than the configured limit."),
+    415: _problem("The body is not plain JSON in UTF-8."),
+    422: _problem(
+        "The request is invalid (no readings, a sigma <= 0, a term given twice, more unknowns "
+        "than readings, mismatched lengths...) or needs more work than allowed; errors name "
+        "each field."
+    ),
+    503: _problem(
+        "The computation overran the time limit, the service is overloaded, or a worker failed."
+    ),
+}
+
+
+def _with_errors(ok: dict[str, Any]) -> dict[int | str, dict[str, Any]]:
+    return {200: ok, **_ERRORS}
+
+
+_HEADERS = {
+    "ETag": {"description": "The identification id, quoted.", "schema": {"type": "string"}},
+    "X-Cache": {"schema": {"type": "string", "enum": ["hit", "miss"]}},
+    "Content-Location": {"schema": {"type": "string"}},
+}
+
+
+def _body(name: str, description: str) -> dict[str, Any]:
+    return {
+        "required": True,
+        "description": description,
+        "content": {"application/json": {"schema": {"$ref": f"#/components/schemas/{name}"}}},
+    }
+
+
+async def _read(request: Request, service: ServiceDep) -> Any:
+    content_types = request.headers.getlist("content-type")
+    if len(content_types) > 1:
+        raise ProblemException(
+            415, "Unsupported Media Type", "send one Content-Type", problem="unsupported-media-type"
+        )
+    encodings = request.headers.getlist("content-encoding")
+    check_json_body_headers(
+        content_types[0] if content_types else None, ",".join(encodings) if encodings else None
+    )
+    return await read_limited_body(
+        request, service.max_body_bytes, service.spool, service.inline_bytes
+    )
+
+
+def _result(key: str, document: bytes, layer: Layer | None, stored: bool | None) -> Response:
+    headers = {
+        "ETag": f'"{key}"',
+        "X-Cache": "miss" if layer is None else "hit",
+        "Content-Location": f"{_PREFIX}/{key}",
+    }
+    if layer is not None:
+        headers["X-Cache-Layer"] = layer
+    elif stored is not None:
+        headers["X-Cache-Stored"] = "yes" if stored else "no"
+    return Response(document, media_type="application/json", headers=headers)
+
+
+@router.post(
+    "",
+    operation_id="identify_drift",
+    summary="Estimate drift coefficients from bench readings",
+    response_model=None,
+    responses=_with_errors(
+        {"model": Identification, "headers": _HEADERS, "description": "The fit."}
+    ),
+    openapi_extra={
+        "requestBody": _body(
+            "IdentificationRequest", "The terms to estimate and the experiments with readings."
+        )
+    },
+)
+async def identify_drift(
+    request: Request, service: ServiceDep, identifications: IdentificationDep
+) -> Response:
+    """Weighted least squares of the chosen drift coefficients through the exact model, with
+    their covariance, residuals and observability (cached by the request's hash, its id)."""
+    body = await _read(request, service)
+    result = await identifications.identify(body)
+    return _result(result.key, result.document, result.layer, result.stored)
+
+
+def _matches(if_none_match: str, key: str) -> bool:
+    tags = [t.strip().removeprefix("W/").strip('"') for t in if_none_match.split(",")]
+    return "*" in tags or key in tags
+
+
+@router.get(
+    "/{id}",
+    operation_id="get_identification",
+    summary="Fetch a cached identification",
+    response_model=None,
+    responses={
+        200: {"model": Identification, "headers": _HEADERS, "description": "The fit."},
+        304: {"description": "Not modified: If-None-Match names this identification."},
+        401: _ERRORS[401],
+        404: _problem("No identification with this id is cached."),
+    },
+)
+async def get_identification(
+    identifications: IdentificationDep,
+    id: Annotated[str, Path(description="Identification id (SHA-256 hex) from identify_drift.")],
+    if_none_match: Annotated[str | None, Header()] = None,
+) -> Response:
+    """An identification computed earlier, by its id (404 once evicted, or for other ids)."""
+    hit = await identifications.lookup(id)
+    if hit is None:
+        raise ProblemException(404, "Not Found", "no cached identification with this id")
+    if if_none_match is not None and _matches(if_none_match, id):
+        return Response(status_code=304, headers={"ETag": f'"{id}"'})
+    return _result(id, hit.value, hit.layer, None)
+
+
+@plans.post(
+    "",
+    operation_id="plan_test",
+    summary="Predict what a test will determine",
+    response_model=None,
+    responses=_with_errors({"model": TestPlan, "description": "The plan."}),
+    openapi_extra={
+        "requestBody": _body(
+            "TestPlanRequest", "The terms to estimate, and ready-made positions or experiments."
+        )
+    },
+)
+async def plan_test(
+    request: Request, service: ServiceDep, identifications: IdentificationDep
+) -> Response:
+    """Predicted standard errors, rank and unidentifiable combinations of a test design."""
+    body = await _read(request, service)
+    return Response(await identifications.plan(body), media_type="application/json")
+
+
+def install_openapi(app: FastAPI) -> None:
+    """Add the request schemas of these raw-body routes to the app's OpenAPI document."""
+    previous: Callable[[], dict[str, Any]] = app.openapi
+
+    def document() -> dict[str, Any]:
+        doc = previous()
+        schemas = doc.setdefault("components", {}).setdefault("schemas", {})
+        if "IdentificationRequest" not in schemas:
+            _, top = models_json_schema(
+                [(IdentificationRequest, "validation"), (TestPlanRequest, "validation")],
+                ref_template="#/components/schemas/{model}",
+            )
+            for name, schema in top.get("$defs", {}).items():
+                schemas.setdefault(name, schema)
+        return doc
+
+    app.openapi = document  # type: ignore[method-assign]
