@@ -8,6 +8,7 @@ agreement is a check of the whole chain, not of one code with itself.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from functools import lru_cache
 
@@ -257,10 +258,8 @@ def test_missing_readings_and_fixed_terms() -> None:
 
 def _with_experiment(prob: ci.IdentificationProblem, **change: object) -> ci.IdentificationProblem:
     e = prob.experiments[0]
-    fields = {"name": e.name, "attitude_np": e.attitude_np, "t_s": e.t_s, "sigma_rad": e.sigma_rad}
-    fields["drift_angle_rad"] = e.drift_angle_rad
-    fields.update(change)
-    return ci.IdentificationProblem(SITE, prob.terms, (ci.BenchExperiment(**fields),))  # type: ignore[arg-type]
+    one = dataclasses.replace(e, **change)  # type: ignore[arg-type]
+    return ci.IdentificationProblem(SITE, prob.terms, (one,))
 
 
 def test_bad_input_names_its_place() -> None:
