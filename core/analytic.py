@@ -44,7 +44,7 @@ from core.liouville import (
 )
 from core.model import OutputSeries, Problem, rotate_by_transpose
 from core.polynomial import PlainPolynomial
-from core.quaternion import cross, quat_apply, quat_from_axis_angle, quat_mul, quat_rotvec
+from core.quaternion import cross, quat_apply, quat_mul
 from core.types import DriftSolution, Interval, Representation
 
 __all__ = ["solve_analytic", "MAX_INTERVALS", "MAX_CHECKS_EVALUATED"]
@@ -302,6 +302,17 @@ def _law_and_axis(jet: list[Vec], t_k: float, representation: Representation) ->
     if nu0 == 0.0:
         return _Law(0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
     c = (w0[0] / nu0, w0[1] / nu0, w0[2] / nu0)
+    if len(jet) == 3:
+        # Eq. (8) from an order-2 jet, the default, written out (as _law_from_jet).
+        (ax, ay, az), (bx, by, bz) = jet[1], jet[2]
+        d1 = c[0] * ax + c[1] * ay + c[2] * az
+        px, py, pz = ax - d1 * c[0], ay - d1 * c[1], az - d1 * c[2]
+        turn_rate = math.sqrt(px * px + py * py + pz * pz) / nu0
+        d2 = 2.0 * (c[0] * bx + c[1] * by + c[2] * bz)
+        y1 = d1 / nu0
+        c0 = (d2 * nu0 - d1 * d1) / (nu0 * nu0 * nu0)
+        if (turn_rate + abs(y1) + abs(c0) + abs(0.25 * y1 * y1 - 0.5 * c0 * nu0)) * 0.0 == 0.0:
+            return _Law(nu0, 0.5 * y1, c0, turn_rate=turn_rate), c
     # Where a derivative overflows (a linear history's segment 1e-300 s long has a slope near
     # 1e304), drop the orders from it on: the law is then of lower order, and the checks at
     # the propagated attitude still end the interval where it misses.
@@ -358,31 +369,32 @@ class _PointCheck:
     def __call__(self, t: float) -> float:
         nu, theta = self.law.nu_theta_at(t - self.t_k)
         self.last = (t, theta)
-        c = self.axis
+        cx, cy, cz = self.axis
         if self.model.static:
             a = self.model.rate * t
-            u = self.u
-            b = _axpy(math.sin(a), u[2], _axpy(math.cos(a), u[1], u[0]))
+            ca, sa = math.cos(a), math.sin(a)
+            (u0x, u0y, u0z), (u1x, u1y, u1z), (u2x, u2y, u2z) = self.u
+            bx = u0x + ca * u1x + sa * u2x
+            by = u0y + ca * u1y + sa * u2y
+            bz = u0z + ca * u1z + sa * u2z
         else:
-            row = self.problem.b(np.array([t]), self.parts)[0].tolist()
-            b = (row[0], row[1], row[2])
+            bx, by, bz = self.problem.b(np.array([t]), self.parts)[0].tolist()
         if not (math.isfinite(nu) and math.isfinite(theta)):
             return math.inf
+        # f = Rot(c, theta)^T b (Rodrigues), then the true rate there.
         ct, st = math.cos(theta), math.sin(theta)
-        vers = 2.0 * math.sin(0.5 * theta) ** 2
-        cb = _cross(c, b)
-        along = vers * _dot(b, c)
-        f = (
-            ct * b[0] - st * cb[0] + along * c[0],
-            ct * b[1] - st * cb[1] + along * c[1],
-            ct * b[2] - st * cb[2] + along * c[2],
+        sh = math.sin(0.5 * theta)
+        along = 2.0 * sh * sh * (bx * cx + by * cy + bz * cz)
+        w = self.model.poly.value(
+            ct * bx - st * (cy * bz - cz * by) + along * cx,
+            ct * by - st * (cz * bx - cx * bz) + along * cy,
+            ct * bz - st * (cx * by - cy * bx) + along * cz,
         )
-        w = self.model.poly.value(f[0], f[1], f[2])
-        d = (w[0] - nu * c[0], w[1] - nu * c[1], w[2] - nu * c[2])
-        dd = _dot(d, d)
+        dx, dy, dz = w[0] - nu * cx, w[1] - nu * cy, w[2] - nu * cz
+        dd = dx * dx + dy * dy + dz * dz
         if dd == 0.0:
             return 0.0
-        ww = _dot(w, w)
+        ww = w[0] * w[0] + w[1] * w[1] + w[2] * w[2]
         if not (ww > 0.0 and math.isfinite(dd) and math.isfinite(ww)):
             return math.inf
         return math.sqrt(dd / ww)
@@ -551,6 +563,14 @@ def _miss_model(jet: list[Vec], c: Vec) -> list[float]:
     ``omega_k`` (the jet) across the axis; ``g`` is its squared norm (Gram sums
     ``perp_i . perp_j`` collected by ``i + j``), ``g[0] = g[1] = 0``.
     """
+    if len(jet) == 3:  # the default order, written out
+        (ax, ay, az), (bx, by, bz) = jet[1], jet[2]
+        da = c[0] * ax + c[1] * ay + c[2] * az
+        db = c[0] * bx + c[1] * by + c[2] * bz
+        ax, ay, az = ax - da * c[0], ay - da * c[1], az - da * c[2]
+        bx, by, bz = bx - db * c[0], by - db * c[1], bz - db * c[2]
+        ab = ax * bx + ay * by + az * bz
+        return [0.0, 0.0, ax * ax + ay * ay + az * az, 2.0 * ab, bx * bx + by * by + bz * bz]
     perp = [_axpy(-_dot(c, w), c, w) for w in jet[1:]]
     g = [0.0] * (2 * len(perp) + 1)
     for i, a in enumerate(perp, start=1):
@@ -571,13 +591,20 @@ def _predict_end(g: list[float], nu0: float, tolerance: float) -> tuple[float, f
     if not math.isfinite(tau):
         return math.inf, 1.0
     expo = 1.0
+    quartic = len(g) == 5
     for _ in range(6):  # Newton steps on log(miss^2) against log tau
-        value = slope = 0.0
-        power = 1.0
-        for n, gn in enumerate(g):
-            value += gn * power
-            slope += n * gn * power
-            power *= tau
+        if quartic:  # the order-2 model, written out
+            t2 = tau * tau
+            a2, a3, a4 = g[2] * t2, g[3] * t2 * tau, g[4] * t2 * t2
+            value = a2 + a3 + a4
+            slope = 2.0 * a2 + 3.0 * a3 + 4.0 * a4
+        else:
+            value = slope = 0.0
+            power = 1.0
+            for n, gn in enumerate(g):
+                value += gn * power
+                slope += n * gn * power
+                power *= tau
         if not (value > 0.0 and slope > 0.0 and math.isfinite(value)):
             break
         expo = 0.5 * slope / value  # of miss, not miss^2
@@ -915,19 +942,27 @@ def _parts_or(problem: Problem, parts: FloatArray | None, e: tuple[float, ...]) 
 
 _SAMPLE_BLOCK = 1024  # points of one interval sampled at once (bounds the temporaries)
 _SCALAR_LAWS = 1  # blocks within one interval evaluate its law with scalar parameters
-_ACROSS_BLOCK = 256  # points sampled at once across intervals (their constants are gathered)
-_PER_INTERVAL_LIMIT = 64  # intervals with output points, up to which they are sampled one by one
+_ACROSS_BLOCK = 512  # points sampled at once across intervals (their constants are gathered)
+_PER_INTERVAL_LIMIT = 8  # intervals with output points, up to which they are sampled one by one
+
+
+def _scale_into(out3: FloatArray, s: FloatArray, v: Vec) -> None:
+    """``out3[:, j] = s v_j``: three column writes (a (n, 1) * (3,) broadcast costs 3x more)."""
+    np.multiply(s, v[0], out=out3[:, 0])
+    np.multiply(s, v[1], out=out3[:, 1])
+    np.multiply(s, v[2], out=out3[:, 2])
 
 
 def _interval_constants(
     q_k: tuple[float, float, float, float], c: Vec, c_np0: FloatArray
-) -> tuple[FloatArray, FloatArray, FloatArray]:
+) -> tuple[FloatArray, FloatArray, FloatArray, Vec, Vec]:
     """Per-interval constants of the sampled series.
 
     On the interval ``E(tau) = E_k Rot(c, theta)``, whose quaternion is
     ``cos(theta/2) q_k + sin(theta/2) p_k`` with ``p_k = q_k (0, c)``; and since
     ``Rot(c, theta) c = c``, the inertial rate is ``nu C_np0 R(q_k) c``: a fixed direction.
-    Returns ``q_k``, ``p_k`` (4,) and that direction (3,).
+    Returns ``q_k``, ``p_k`` (4,), that direction (3,), and the axis and the direction as
+    plain floats.
     """
     w, x, y, z = q_k
     cx, cy, cz = c
@@ -936,7 +971,14 @@ def _interval_constants(
     e = _dcm_plain(q_k)
     d = [e[0] * cx + e[1] * cy + e[2] * cz, e[3] * cx + e[4] * cy + e[5] * cz]
     d.append(e[6] * cx + e[7] * cy + e[8] * cz)
-    return np.array(q_k), np.array(p_k), np.asarray(c_np0 @ np.array(d))
+    direction = c_np0 @ np.array(d)
+    return (
+        np.array(q_k),
+        np.array(p_k),
+        np.asarray(direction),
+        c,
+        (float(direction[0]), float(direction[1]), float(direction[2])),
+    )
 
 
 def _sample(
@@ -1033,22 +1075,18 @@ def _sample(
         w = half  # reused: the scalar parts of the quaternions
         at = 0
         for i, n in zip(range(first, last + 1), counts, strict=True):
-            q_k, p_k, _ = consts[i]
+            q_k, p_k = consts[i][0], consts[i][1]
             span = slice(at, at + n)
             hs = scratch[span, :2]
             np.dot(hs, np.stack([q_k[1:], p_k[1:]]), out=phi[span])
             np.dot(hs, np.array([q_k[0], p_k[0]]), out=w[span])
-            np.multiply(
-                nu[span, None],
-                intervals[busy[i]].axis,
-                out=out.omega_p[block_lo + at : block_lo + at + n],
-            )
+            _scale_into(out.omega_p[block_lo + at : block_lo + at + n], nu[span], consts[i][3])
             at += n
         _rotvec_in_place(w, phi)
         at = 0
         for i, n in zip(range(first, last + 1), counts, strict=True):
             span = slice(at, at + n)
-            np.multiply(nu[span, None], consts[i][2], out=scratch[span])
+            _scale_into(scratch[span], nu[span], consts[i][4])
             at += n
         if first == last:
             theta += a0[first]
@@ -1062,7 +1100,11 @@ def _sample(
 def _rotvec_in_place(w: FloatArray, v: FloatArray) -> None:
     """Turn the vector parts ``v`` (n, 3) of quaternions ``(w, v)`` into rotation vectors, angle
     in [0, pi] (as :func:`core.quaternion.quat_rotvec`); ``w`` is overwritten."""
-    s = np.sqrt(np.einsum("ij,ij->i", v, v))
+    x, y, z = v[:, 0], v[:, 1], v[:, 2]
+    s = x * x
+    s += y * y
+    s += z * z
+    np.sqrt(s, out=s)
     sign = np.copysign(1.0, w)
     aw = np.abs(w, out=w)
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -1087,34 +1129,53 @@ def _sample_across(
     angles0: list[float],
     c_np0: FloatArray,
 ) -> None:
-    """Sampling vectorized across intervals, chunk by chunk of the grid."""
+    """Sampling vectorized across intervals, block by block of the grid.
+
+    The same formulas as the per-interval sampler (the quaternion ``cos(theta/2) q_k +
+    sin(theta/2) p_k``, the fixed inertial direction), with each point's interval constants
+    gathered by index; the blocks bound the gathered arrays.
+    """
     axes = np.array([iv.axis for iv in intervals])
     nu0 = np.array([law.nu0 for law in laws])
     alpha = np.array([law.alpha for law in laws])
     c0 = np.array([law.c0 for law in laws])
     elliptic = np.array([law.elliptic is not None for law in laws])
     q_start = np.array(quats)
+    # p_k = q_k (0, c_k) and the inertial direction C_np0 R(q_k) c_k, for every interval.
+    p_start = quat_mul(q_start, np.concatenate([np.zeros((axes.shape[0], 1)), axes], axis=1))
+    direction = quat_apply(q_start, axes) @ c_np0.T
     angle_start = np.array(angles0)
+    any_elliptic = bool(np.any(elliptic))
     for lo in range(0, t_s.size, _ACROSS_BLOCK):
         part = slice(lo, min(lo + _ACROSS_BLOCK, t_s.size))
         t = t_s[part]
-        idx = np.clip(np.searchsorted(start, t, side="right") - 1, 0, start.size - 1)
+        idx = np.searchsorted(start, t, side="right") - 1
+        np.clip(idx, 0, start.size - 1, out=idx)
         tau = t - start[idx]
-        if np.any(elliptic):
-            nu = np.empty(t.size)
-            theta = np.empty(t.size)
+        nu, theta, phi = out.nu[part], out.angle[part], out.phi[part]
+        if any_elliptic:
             sel = ~elliptic[idx]
             k = idx[sel]
             nu[sel], theta[sel] = liouville_nu_theta(nu0[k], alpha[k], c0[k], tau[sel])
-            for j in np.unique(idx[~sel]):
+            for j in np.unique(idx[~sel]).tolist():
                 at = idx == j
                 nu[at], theta[at] = laws[j].nu_theta(tau[at])
         else:
-            nu, theta = liouville_nu_theta(nu0[idx], alpha[idx], c0[idx], tau)
-        axis = axes[idx]
-        q = quat_mul(q_start[idx], quat_from_axis_angle(axis, theta))
-        out.nu[part] = nu
-        out.omega_p[part] = axis * nu[:, None]
-        out.omega_i[part] = quat_apply(q, out.omega_p[part]) @ c_np0.T
-        out.angle[part] = angle_start[idx] + theta
-        out.phi[part] = quat_rotvec(q)
+            liouville_nu_theta_into(nu0[idx], alpha[idx], c0[idx], tau, nu, theta)
+        half = np.multiply(theta, 0.5, out=tau)
+        ch = np.cos(half)
+        sh = np.sin(half, out=half)
+        np.take(q_start[:, 1:], idx, axis=0, out=phi)
+        phi *= ch[:, None]
+        tmp = np.take(p_start[:, 1:], idx, axis=0)
+        tmp *= sh[:, None]
+        phi += tmp
+        w = q_start[idx, 0] * ch
+        w += p_start[idx, 0] * sh
+        _rotvec_in_place(w, phi)
+        omega_p, omega_i = out.omega_p[part], out.omega_i[part]
+        np.take(axes, idx, axis=0, out=omega_p)
+        omega_p *= nu[:, None]  # (the gathered rows are in place already)
+        np.take(direction, idx, axis=0, out=omega_i)
+        omega_i *= nu[:, None]
+        theta += angle_start[idx]
