@@ -20,11 +20,13 @@ serve: $(STAMP)
 test: $(STAMP)
 	bash scripts/ensure-redis.sh
 	bash scripts/ensure-nginx.sh
+	bash scripts/ensure-chromium.sh
 	$(BIN)/python -m pytest
 
 test-all: $(STAMP)
 	bash scripts/ensure-redis.sh
 	bash scripts/ensure-nginx.sh
+	bash scripts/ensure-chromium.sh
 	$(BIN)/python -m pytest -m "slow or not slow"
 
 lint: $(STAMP)

@@ -16,7 +16,7 @@ from app.logs import configure_logging
 from app.metrics import mark_process_dead
 from app.middleware import REQUEST_ID_HEADER, RequestFraming, RequestObservation
 from app.openapi import API_DESCRIPTION, build_openapi
-from app.routers import health, histories, metrics, plots, predictions
+from app.routers import health, histories, metrics, pages, plots, predictions
 from app.routers import identifications
 from app.security import ApiKeys
 from app.service import PredictionService
@@ -87,6 +87,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         description=API_DESCRIPTION,
         lifespan=lifespan,
         separate_input_output_schemas=False,
+        docs_url=None,  # served by app.routers.pages without a CDN
+        redoc_url=None,
     )
     app.state.settings = settings
     app.state.api_keys = ApiKeys(
@@ -102,6 +104,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(plots.router)
     app.include_router(identifications.router)
     app.include_router(identifications.plans)
+    app.include_router(pages.router)  # the bench page, /docs and /redoc from vendored assets
+    pages.mount_static(app)
     if settings.cors_origins:
         app.add_middleware(
             CORSMiddleware,

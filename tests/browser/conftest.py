@@ -1,0 +1,169 @@
+"""Real-browser fixtures: the service on a local port, Debian's Chromium driven by Playwright.
+
+The browser is the system package (``/usr/bin/chromium``, installed by
+``scripts/ensure-chromium.sh``), never a downloaded build. Without it the tests skip, except in
+CI (``CI=true``), where a missing browser is a failure. Every request to a host other than the
+service is refused and recorded; console errors and page errors are recorded too.
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import AsyncIterator, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+from urllib.parse import urlsplit
+
+import httpx
+import pytest
+
+CHROMIUM = Path(os.environ.get("GYRODRIFT_TEST_CHROMIUM", "/usr/bin/chromium"))
+ARTIFACTS = Path(__file__).resolve().parent / "artifacts"
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _require_browser() -> None:
+    missing = None
+    if not CHROMIUM.exists():
+        missing = f"{CHROMIUM} is missing (run scripts/ensure-chromium.sh)"
+    else:
+        try:
+            import playwright.async_api  # noqa: F401
+        except ImportError:
+            missing = "the playwright package is missing (pip install -e '.[test]')"
+    if missing is None:
+        return
+    if os.environ.get("CI", "").lower() in ("1", "true", "yes"):
+        pytest.fail(f"browser tests need Chromium in CI: {missing}")
+    pytest.skip(missing)
+
+
+@pytest.fixture(scope="session")
+def anyio_backend() -> str:
+    return "asyncio"
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+@pytest.fixture(scope="session")
+def server() -> Iterator[str]:
+    """``python -m uvicorn app.main:app`` on a free local port (computing in threads)."""
+    _require_browser()
+    port = _free_port()
+    env = {
+        **os.environ,
+        "GYRODRIFT_COMPUTE_PROCESSES": "0",
+        "GYRODRIFT_REDIS_URL": "",
+        "GYRODRIFT_LOG_LEVEL": "warning",
+    }
+    env.pop("GYRODRIFT_API_KEYS", None)
+    ARTIFACTS.mkdir(exist_ok=True)
+    log = (ARTIFACTS / "server.log").open("wb")
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "uvicorn",
+            "app.main:app",
+            "--host",
+            "127.0.0.1",
+            "--port",
+            str(port),
+            "--log-level",
+            "warning",
+        ],
+        cwd=ROOT,
+        env=env,
+        stdout=log,
+        stderr=log,
+    )
+    base = f"http://127.0.0.1:{port}"
+    try:
+        deadline = time.monotonic() + 30.0
+        while True:
+            try:
+                if httpx.get(f"{base}/readyz", timeout=1.0).status_code == 200:
+                    break
+            except httpx.HTTPError:
+                pass
+            if proc.poll() is not None or time.monotonic() > deadline:
+                err = (ARTIFACTS / "server.log").read_text(errors="replace")
+                pytest.fail(f"the server did not start: {err[-2000:]}")
+            time.sleep(0.1)
+        yield base
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+        log.close()
+
+
+@dataclass
+class Watch:
+    """What a page did that it should not: requests elsewhere, console errors, page errors."""
+
+    foreign: list[str] = field(default_factory=list)
+    console_errors: list[str] = field(default_factory=list)
+    page_errors: list[str] = field(default_factory=list)
+
+    def assert_clean(self) -> None:
+        assert self.foreign == [], f"requests to other hosts: {self.foreign}"
+        assert self.console_errors == [], f"console errors: {self.console_errors}"
+        assert self.page_errors == [], f"page errors: {self.page_errors}"
+
+
+@pytest.fixture(scope="session")
+async def browser(anyio_backend: str) -> AsyncIterator[Any]:
+    _require_browser()
+    from playwright.async_api import async_playwright
+
+    async with async_playwright() as p:
+        b = await p.chromium.launch(
+            executable_path=str(CHROMIUM),
+            headless=True,
+            args=["--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage"],
+        )
+        try:
+            yield b
+        finally:
+            await b.close()
+
+
+@pytest.fixture
+async def page(browser: Any, server: str) -> AsyncIterator[tuple[Any, Watch]]:
+    """A fresh page in its own context, cut off from every host but the service."""
+    ARTIFACTS.mkdir(exist_ok=True)
+    context = await browser.new_context(
+        base_url=server, accept_downloads=True, viewport={"width": 1360, "height": 1000}
+    )
+    watch = Watch()
+    local = urlsplit(server).netloc
+
+    async def only_local(route: Any) -> None:
+        url = route.request.url
+        if urlsplit(url).netloc == local or url.startswith(("data:", "blob:")):
+            await route.continue_()
+        else:
+            watch.foreign.append(url)
+            await route.abort("blockedbyclient")
+
+    await context.route("**/*", only_local)
+    pg = await context.new_page()
+    pg.on("console", lambda m: watch.console_errors.append(m.text) if m.type == "error" else None)
+    pg.on("pageerror", lambda e: watch.page_errors.append(str(e)))
+    try:
+        yield pg, watch
+    finally:
+        await context.close()
