@@ -1017,11 +1017,11 @@ def _sample(
     lows = [int(bounds[k]) for k in busy]
     highs = [int(ends[k]) for k in busy]
     liouville = all(laws[k].elliptic is None for k in busy)
-    nu0 = np.array([laws[k].nu0 for k in busy])
-    alpha = np.array([laws[k].alpha for k in busy])
-    c0 = np.array([laws[k].c0 for k in busy])
-    t0 = np.array([intervals[k].t_start_s for k in busy])
-    a0 = np.array([angles0[k] for k in busy])
+    nu0 = [laws[k].nu0 for k in busy]
+    alpha = [laws[k].alpha for k in busy]
+    c0 = [laws[k].c0 for k in busy]
+    t0 = [intervals[k].t_start_s for k in busy]
+    a0 = [angles0[k] for k in busy]
     first = 0
     for block_lo in range(0, t_s.size, _SAMPLE_BLOCK):
         block_hi = min(block_lo + _SAMPLE_BLOCK, t_s.size)
@@ -1046,9 +1046,9 @@ def _sample(
                 np.subtract(t_s[grid], t0[i], out=tau[span])
                 if liouville:
                     liouville_nu_theta_into(
-                        float(nu0[i]),
-                        float(alpha[i]),
-                        float(c0[i]),
+                        nu0[i],
+                        alpha[i],
+                        c0[i],
                         tau[span],
                         nu[span],
                         theta[span],
