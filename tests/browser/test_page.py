@@ -10,6 +10,7 @@ import asyncio
 import contextlib
 import csv
 import io
+import os
 import shutil
 from pathlib import Path
 from typing import Any
@@ -73,9 +74,10 @@ async def test_run_the_preloaded_example(page: Page, server: str) -> None:
 
     await pg.screenshot(path=str(ARTIFACTS / "page.png"), full_page=True)
     (ARTIFACTS / "plot.png").write_bytes(png)
-    DOCS_IMG.mkdir(parents=True, exist_ok=True)
-    shutil.copyfile(ARTIFACTS / "page.png", DOCS_IMG / "bench-page.png")
-    shutil.copyfile(ARTIFACTS / "plot.png", DOCS_IMG / "plot.png")
+    if os.environ.get("GYRODRIFT_UPDATE_DOCS_IMG") == "1":  # the README's pictures
+        DOCS_IMG.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(ARTIFACTS / "page.png", DOCS_IMG / "bench-page.png")
+        shutil.copyfile(ARTIFACTS / "plot.png", DOCS_IMG / "plot.png")
     watch.assert_clean()
 
 
