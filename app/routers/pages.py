@@ -50,6 +50,13 @@ async def bench_page() -> Response:
     return HTMLResponse(_PAGE, headers=_NO_CACHE)
 
 
+@router.get("/identify")
+async def identification_page() -> Response:
+    """Identification: load bench readings (or simulate some), see the estimates with their
+    standard errors and the combinations the data cannot see."""
+    return HTMLResponse((WEB_DIR / "identify.html").read_bytes(), headers=_NO_CACHE)
+
+
 @router.get("/favicon.ico")
 async def favicon() -> Response:
     """Browsers ask for it whatever the page says: the same icon as the page's."""

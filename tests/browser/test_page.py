@@ -175,3 +175,28 @@ async def test_page_assets_are_all_local(server: str) -> None:
             text = (await client.get(path)).text
             for marker in ("http://", "https://", "//cdn", "fonts.g"):
                 assert marker not in text, (path, marker)
+
+
+async def test_identification_page(page: Page) -> None:
+    """Simulated readings (from the service's own predictions), then the fit: every estimated
+    coefficient within 5 standard errors of the truth the page simulated with."""
+    pg, watch = page
+    await pg.goto("/identify")
+    await pg.click("#simulate")
+    await pg.wait_for_function(
+        "document.querySelector('#simulate_status').textContent.startsWith('six positions')"
+    )
+    await pg.click("#run")
+    await pg.wait_for_function("document.querySelector('#estimates tbody').rows.length === 12")
+    summary = await pg.text_content("#summary") or ""
+    assert "converged" in summary and "NOT" not in summary, summary
+    truth = [0.5, -0.3, 0.2, 0.5, 0.2, -0.4, 0.1, 0.6, 0.3, -0.3, 0.2, 0.7]
+    cells = await pg.evaluate(
+        """() => [...document.querySelectorAll('#estimates tbody tr')].map(
+            (tr) => [tr.cells[2].textContent, tr.cells[3].textContent])"""
+    )
+    for (estimate, error), true in zip(cells, truth, strict=True):
+        if error.strip() not in ("", "\u2014"):
+            assert abs(float(estimate) - true) < 5 * float(error), (estimate, error, true)
+    await pg.screenshot(path=str(ARTIFACTS / "identify.png"), full_page=True)
+    watch.assert_clean()
