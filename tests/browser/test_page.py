@@ -159,9 +159,23 @@ async def test_api_docs_render_offline(page: Page, server: str, path: str) -> No
         await pg.locator(".opblock").first.wait_for(timeout=15000)
         operations = await pg.locator(".opblock").count()
         assert operations >= 6
-        # Try-it-out with a key: the Authorize dialog knows the API key scheme.
+        # Try-it-out with a key: authorize, run predict_drift on its example, see the key sent.
         await pg.click("button.authorize")
-        await pg.locator("text=X-API-Key").first.wait_for()
+        await pg.locator(".auth-container input").first.fill("bench-key")
+        await pg.locator(".auth-container button.authorize").first.click()
+        await pg.click("button.btn-done")
+        sent: list[dict[str, str]] = []
+        pg.on(
+            "request",
+            lambda r: sent.append(r.headers) if "/v1/predictions" in r.url else None,
+        )
+        operation = pg.locator("#operations-predictions-predict_drift")
+        await operation.locator(".opblock-summary").click()
+        await operation.locator("button.execute").click()  # try-it-out is on by default
+        status = operation.locator(".live-responses-table tbody .response-col_status").first
+        await status.wait_for(timeout=15000)
+        assert (await status.text_content() or "").strip().startswith("200")
+        assert sent and sent[0].get("x-api-key") == "bench-key", sent
     else:
         await pg.locator("h2", has_text="Predict the platform drift").first.wait_for(timeout=15000)
     await pg.screenshot(path=str(ARTIFACTS / f"{path.strip('/')}.png"))
