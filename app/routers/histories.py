@@ -154,6 +154,7 @@ async def upload_history(
     responses={
         401: {"description": "An API key is required and was missing or wrong.", **_PROBLEM},
         404: {"description": "No history with this id is held (or it was evicted).", **_PROBLEM},
+        422: {"description": "Invalid parameters.", **_PROBLEM},
     },
 )
 async def get_history(

@@ -146,6 +146,7 @@ def _matches(if_none_match: str, key: str) -> bool:
         304: {"description": "Not modified: If-None-Match names this identification."},
         401: _ERRORS[401],
         404: _problem("No identification with this id is cached."),
+        422: _problem("Invalid parameters."),
     },
 )
 async def get_identification(

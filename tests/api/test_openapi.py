@@ -35,6 +35,13 @@ async def test_operation_ids_and_paths(document: dict[str, Any]) -> None:
     assert ops == {
         ("/v1/predictions", "post"): "predict_drift",
         ("/v1/predictions/{id}", "get"): "get_prediction",
+        ("/v1/predictions/{id}/plot.svg", "get"): "plot_prediction_svg",
+        ("/v1/predictions/{id}/plot.png", "get"): "plot_prediction_png",
+        ("/v1/histories", "post"): "upload_history",
+        ("/v1/histories/{id}", "get"): "get_history",
+        ("/v1/identifications", "post"): "identify_drift",
+        ("/v1/identifications/{id}", "get"): "get_identification",
+        ("/v1/test-plans", "post"): "plan_test",
         ("/healthz", "get"): "healthz",
         ("/readyz", "get"): "readyz",
     }
