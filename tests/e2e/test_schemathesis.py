@@ -33,6 +33,16 @@ def keyed_server() -> Iterator[Server]:
     stop_server(s)
 
 
+def _excluded(status: int) -> list[Any]:
+    """The contract has rules across fields (increasing times, coverage) that a JSON schema cannot
+    state, so schema-valid data may rightly be refused with 422; and a body over the size limit
+    is refused with 413 whatever it holds (a rejection schemathesis does not count as one)."""
+    excluded = [schemathesis.checks.positive_data_acceptance]
+    if status == 413:
+        excluded.append(schemathesis.checks.negative_data_rejection)
+    return excluded
+
+
 @schema.parametrize()
 @settings(max_examples=40, deadline=None, suppress_health_check=list(HealthCheck))
 def test_no_input_makes_a_server_error(
@@ -40,9 +50,7 @@ def test_no_input_makes_a_server_error(
 ) -> None:
     response = case.call(base_url=limited_server.base_url, timeout=60)
     assert response.status_code < 500, (response.status_code, response.text[:500])
-    # The contract has rules across fields (increasing times, coverage) that a JSON schema cannot
-    # state, so schema-valid data may rightly be refused with 422.
-    case.validate_response(response, excluded_checks=[schemathesis.checks.positive_data_acceptance])
+    case.validate_response(response, excluded_checks=_excluded(response.status_code))
 
 
 @keyed_schema.parametrize()
@@ -53,4 +61,4 @@ def test_with_api_keys_no_input_makes_a_server_error(
     response = case.call(base_url=keyed_server.base_url, timeout=60, headers={"X-API-Key": API_KEY})
     assert response.status_code < 500, (response.status_code, response.text[:500])
     assert response.status_code != 401, response.text[:300]
-    case.validate_response(response, excluded_checks=[schemathesis.checks.positive_data_acceptance])
+    case.validate_response(response, excluded_checks=_excluded(response.status_code))
