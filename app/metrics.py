@@ -36,6 +36,9 @@ __all__ = [
     "POOL_RESTARTS",
     "REQUESTS_SHED",
     "REDIS_AVAILABLE",
+    "JOB_QUEUE_DEPTH",
+    "JOBS_BY_STATUS",
+    "JOB_DURATION",
     "exposition",
     "mark_process_dead",
 ]
@@ -103,6 +106,24 @@ REDIS_AVAILABLE = Gauge(
     "gyrodrift_redis_available",
     "1 while the shared Redis cache answers, 0 while its circuit is open (min over workers).",
     multiprocess_mode="livemin",
+)
+
+JOB_QUEUE_DEPTH = Gauge(
+    "gyrodrift_job_queue_depth",
+    "Job messages (sweep chunks, single jobs) waiting for a worker.",
+    multiprocess_mode="max",
+)
+JOBS_BY_STATUS = Gauge(
+    "gyrodrift_jobs",
+    "Jobs held (within their TTL), by status.",
+    ["status"],
+    multiprocess_mode="max",
+)
+JOB_DURATION = Histogram(
+    "gyrodrift_job_duration_seconds",
+    "Time from a job's start to its end (succeeded or failed), s, by kind.",
+    ["kind"],
+    buckets=(0.01, 0.05, 0.1, 0.5, 1, 2.5, 5, 10, 30, 60, 120, 300, 600, 1800, 3600),
 )
 
 

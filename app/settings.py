@@ -146,6 +146,26 @@ class Settings(BaseSettings):
         1.0, gt=0.0, description="after a Redis failure, calls skip Redis this long (then doubling)"
     )
     redis_key_prefix: str = Field("gyrodrift:", description="prefix of every key in Redis")
+    jobs_ttl_s: int = Field(
+        24 * 3600, ge=1, description="lifetime of a job's state and result (Redis or memory), s"
+    )
+    jobs_visibility_timeout_s: float = Field(
+        30.0,
+        gt=0.0,
+        description="a job message taken by a worker that died is run again after this time, s "
+        "(keep it above the longest chunk: jobs_chunk_s)",
+    )
+    jobs_chunk_s: float = Field(
+        0.5, gt=0.0, description="estimated CPU seconds of one chunk of sweep cases"
+    )
+    jobs_min_chunks: int = Field(
+        8, ge=1, description="a sweep with this many cases or more is split into at least this "
+        "many chunks (spread over the workers)"
+    )
+    jobs_max_cases: int = Field(100_000, ge=1, description="most cases in one sweep")
+    jobs_worker_concurrency: int = Field(
+        0, ge=0, description="python -m app.worker: pool processes; 0: one per CPU"
+    )
 
     api_keys: Annotated[list[SecretStr], NoDecode] = Field(
         default_factory=list,
