@@ -1,0 +1,399 @@
+"""The jobs use case in a web process: submit, read, wait, cancel, result.
+
+Two back ends run the work:
+
+- ``CeleryBackend`` (``GYRODRIFT_REDIS_URL`` set): the web process only validates, stores the job
+  in Redis and sends messages; ``python -m app.worker`` processes compute. A web replica never
+  computes a job, so its event loop and compute pool stay free for /healthz and predictions.
+- ``EmbeddedBackend`` (no Redis): an asyncio task per job runs its work in the web process's own
+  compute pool (``WorkPool``), a few chunks at a time, with the state in memory; ``make serve``
+  alone gives the whole API. Cancelling the task cancels its pool futures (pebble stops the
+  worker process running one).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import hashlib
+import logging
+import secrets
+import time
+from collections.abc import Callable
+from typing import Any, TypeVar
+
+import anyio.to_thread
+import orjson
+from pydantic import ValidationError
+
+from api_schemas import FieldError, InvalidRequest, Limits
+from api_schemas.jobs import TERMINAL_STATUSES, JobKind, JobRequest
+from app import compute
+from app.jobs import work
+from app.jobs.engine import CHUNK_TASK, QUEUE, SINGLE_TASK, make_celery, task_id
+from app.jobs.store import JobStore, MemoryJobStore, RedisJobStore
+from app.jobs.sweep import SweepPlan, build_plan, chunk_bounds, compute_chunk, plan_from_json
+from app.metrics import JOB_DURATION, JOB_QUEUE_DEPTH, JOBS_BY_STATUS
+from app.service import PredictionService
+from app.settings import Settings
+
+__all__ = ["JobService", "job_document", "JobGone"]
+
+log = logging.getLogger("gyrodrift.jobs")
+T = TypeVar("T")
+JOB_ID_VERSION = "jobs-v1"
+
+
+class JobGone(Exception):
+    """No job with this id (never submitted, expired, or lost with Redis)."""
+
+
+def _relocated(exc: InvalidRequest, root: tuple[str | int, ...]) -> InvalidRequest:
+    errors = [FieldError((*root, *e.loc[1:]), e.msg, e.type) for e in exc.errors]
+    return InvalidRequest(errors, exc.total)
+
+
+def job_document(job_id: str, job: dict[str, str]) -> dict[str, Any]:
+    """The ``Job`` document of a stored job."""
+    doc: dict[str, Any] = {
+        "id": job_id,
+        "kind": job["kind"],
+        "status": job["status"],
+        "progress": min(1.0, float(job.get("progress") or 0.0)),
+        "created_at": job["created_at"],
+        "started_at": job.get("started_at"),
+        "finished_at": job.get("finished_at"),
+        "cases": int(job["cases"]) if job["kind"] == "sweep" else None,
+        "result_url": job.get("result_url") if job["status"] == "succeeded" else None,
+        "error": orjson.loads(job["error"]) if job.get("error") else None,
+    }
+    if job["status"] == "cancelled" and doc["finished_at"] is None:
+        doc["finished_at"] = job.get("cancelled_at")
+    return doc
+
+
+class EmbeddedBackend:
+    """Jobs as asyncio tasks of this process, computing in its ``WorkPool``."""
+
+    def __init__(self, service: JobService, predictions: PredictionService, parallel: int) -> None:
+        self.jobs = service
+        self.pool = predictions.pool
+        self.parallel = max(1, parallel)
+        self.tasks: dict[str, asyncio.Task[None]] = {}
+        self.waiting_chunks = 0
+
+    async def enqueue(self, job_id: str, run: str, kind: JobKind, chunks: int) -> None:
+        old = self.tasks.pop(job_id, None)
+        if old is not None:
+            old.cancel()
+        task = asyncio.create_task(self._run(job_id, run, kind, chunks), name=f"job-{job_id}")
+        self.tasks[job_id] = task
+        task.add_done_callback(lambda t: self._forget(job_id, t))
+
+    def _forget(self, job_id: str, task: asyncio.Task[None]) -> None:
+        if self.tasks.get(job_id) is task:
+            del self.tasks[job_id]
+
+    async def cancel(self, job_id: str, run: str, chunks: int) -> None:
+        task = self.tasks.pop(job_id, None)
+        if task is not None:
+            task.cancel()
+            with contextlib.suppress(asyncio.CancelledError, Exception):
+                await task
+
+    async def _run(self, job_id: str, run: str, kind: JobKind, chunks: int) -> None:
+        store = self.jobs.store
+        limits = self.jobs.limits
+        timeout = self.jobs.settings.compute_timeout_s
+        work.mark_running(store, job_id, run)
+        try:
+            if kind != "sweep":
+                spec = orjson.loads(store.spec(job_id) or b"{}")
+                document = await self.pool.run(
+                    work.run_single, kind, spec["request"], limits, timeout_s=timeout
+                )
+                work.finish(store, job_id, run, kind, document)
+                return
+            job = store.get(job_id)
+            spec = store.spec(job_id)
+            if job is None or spec is None:
+                return
+            plan = plan_from_json(orjson.loads(spec)["plan"].encode())
+            queue: asyncio.Queue[int] = asyncio.Queue()
+            for chunk in range(chunks):
+                queue.put_nowait(chunk)
+            self.waiting_chunks += chunks
+
+            async def lane() -> None:
+                while not queue.empty():
+                    chunk = queue.get_nowait()
+                    self.waiting_chunks -= 1
+                    start, stop = work.chunk_range(job, chunk)
+                    rows = await self.pool.run(
+                        compute_chunk,
+                        plan,
+                        start,
+                        stop,
+                        limits,
+                        cost_s=plan.cost_per_case_s * (stop - start),
+                        timeout_s=timeout,
+                    )
+                    if store.add_rows(job_id, run, rows) < 0:
+                        return
+                    store.chunk_done(job_id, run, chunk)
+
+            try:
+                await asyncio.gather(*(lane() for _ in range(min(self.parallel, chunks))))
+            finally:
+                self.waiting_chunks -= queue.qsize()
+            await self.pool.run_in_thread(work.finish_sweep, store, job_id, run, plan)
+        except asyncio.CancelledError:
+            raise
+        except Exception as exc:  # InvalidRequest, ComputeFailure, ComputeError (timeout...)
+            work.fail(store, job_id, run, kind, exc)
+
+    def queue_depth(self) -> int:
+        return max(0, self.waiting_chunks)
+
+    async def close(self) -> None:
+        tasks = list(self.tasks.values())
+        for task in tasks:
+            task.cancel()
+        for task in tasks:
+            with contextlib.suppress(asyncio.CancelledError, Exception):
+                await task
+
+
+class CeleryBackend:
+    """Jobs sent to Celery workers (``python -m app.worker``); this process computes none."""
+
+    def __init__(self, settings: Settings) -> None:
+        self.celery = make_celery(settings)
+
+    async def enqueue(self, job_id: str, run: str, kind: JobKind, chunks: int) -> None:
+        def send() -> None:
+            if kind != "sweep":
+                self.celery.send_task(
+                    SINGLE_TASK, args=[job_id, run], task_id=task_id(job_id, run), queue=QUEUE
+                )
+                return
+            with self.celery.producer_or_acquire() as producer:
+                for chunk in range(chunks):
+                    self.celery.send_task(
+                        CHUNK_TASK,
+                        args=[job_id, run, chunk],
+                        task_id=task_id(job_id, run, chunk),
+                        queue=QUEUE,
+                        producer=producer,
+                    )
+
+        await anyio.to_thread.run_sync(send)
+
+    async def cancel(self, job_id: str, run: str, chunks: int) -> None:
+        ids = [task_id(job_id, run, c) for c in range(chunks)] if chunks else [task_id(job_id, run)]
+
+        def revoke() -> None:
+            # Queued messages of these ids are dropped; a running one's pool process is
+            # signalled. The chunks also see the status and stop on their own (< flush_s).
+            self.celery.control.revoke(ids, terminate=True, signal="SIGTERM")
+
+        try:
+            await anyio.to_thread.run_sync(revoke)
+        except Exception:  # the status is already cancelled: workers stop on it
+            log.warning("revoke of job %s failed", job_id, exc_info=True)
+
+    def queue_depth(self) -> int | None:
+        return None  # from the store (LLEN of the queue)
+
+    async def close(self) -> None:
+        await anyio.to_thread.run_sync(self.celery.close)
+
+
+class JobService:
+    """What the job routes call."""
+
+    def __init__(self, settings: Settings, predictions: PredictionService) -> None:
+        self.settings = settings
+        self.limits: Limits = settings.limits()
+        self.predictions = predictions
+        self.store: JobStore
+        self.backend: EmbeddedBackend | CeleryBackend
+        if settings.redis_url:
+            self.store = RedisJobStore(
+                settings.redis_url, settings.redis_key_prefix, settings.jobs_ttl_s, QUEUE
+            )
+            self.backend = CeleryBackend(settings)
+            self.chunk_hint = settings.jobs_min_chunks
+        else:
+            self.store = MemoryJobStore(settings.jobs_ttl_s)
+            processes = max(predictions.pool.processes, 1)
+            self.backend = EmbeddedBackend(self, predictions, processes)
+            self.chunk_hint = max(processes, 1) * 2
+        self._metrics_task: asyncio.Task[None] | None = None
+
+    @property
+    def embedded(self) -> bool:
+        return isinstance(self.backend, EmbeddedBackend)
+
+    async def _call(self, fn: Callable[..., T], *args: Any) -> T:
+        if self.embedded:
+            return fn(*args)  # memory: microseconds under a lock
+        return await anyio.to_thread.run_sync(fn, *args)
+
+    # -- submit ---------------------------------------------------------------------------
+
+    async def submit(self, body: bytes) -> tuple[str, dict[str, Any]]:
+        try:
+            raw = orjson.loads(body)
+        except orjson.JSONDecodeError as exc:
+            raise InvalidRequest.at(("body",), f"invalid JSON: {exc}", "json_invalid") from None
+        try:
+            job_request = JobRequest.model_validate(raw)
+        except ValidationError as exc:
+            raise InvalidRequest.from_validation_error(exc) from None
+        kind, request = job_request.kind, job_request.request
+        canonical = {"v": JOB_ID_VERSION, "kind": kind, "request": request}
+        job_id = hashlib.sha256(orjson.dumps(canonical, option=orjson.OPT_SORT_KEYS)).hexdigest()
+        existing = await self._call(self.store.get, job_id)
+        if existing is not None and existing["status"] not in ("failed", "cancelled"):
+            return job_id, job_document(job_id, existing)
+
+        chunks, cases, chunk_size = 0, 0, 0
+        spec: dict[str, Any] = {"kind": kind}
+        if kind == "sweep":
+            plan = await self._plan(request)
+            bounds = chunk_bounds(plan, self.settings.jobs_chunk_s, self.chunk_hint)
+            chunks, cases, chunk_size = len(bounds), plan.n_cases, bounds[0][1] - bounds[0][0]
+            spec["plan"] = plan.to_json().decode()
+        else:
+            await anyio.to_thread.run_sync(self._validate_single, kind, request)
+            spec["request"] = request
+        run = secrets.token_hex(6)
+        fields = {
+            "kind": kind,
+            "status": "queued",
+            "progress": "0.0",
+            "created_at": work.now_iso(),
+            "created_ts": repr(time.time()),
+            "run": run,
+            "chunks": str(chunks),
+            "cases": str(cases),
+            "chunk_size": str(chunk_size),
+        }
+        created = await self._call(self.store.create, job_id, fields, orjson.dumps(spec))
+        if created:
+            await self.backend.enqueue(job_id, run, kind, chunks)
+        job = await self._call(self.store.get, job_id)
+        if job is None:
+            raise JobGone(job_id)
+        return job_id, job_document(job_id, job)
+
+    def _validate_single(self, kind: JobKind, request: dict[str, Any]) -> None:
+        body = orjson.dumps(request)
+        try:
+            if kind == "prediction":
+                compute.prepare(body, self.limits)
+            else:
+                from app import identifications
+
+                identifications.prepare(body, self.limits, "identification")
+        except InvalidRequest as exc:
+            raise _relocated(exc, ("body", "request")) from None
+
+    async def _plan(self, request: dict[str, Any]) -> SweepPlan:
+        known: dict[str, dict[str, Any]] = {}
+        mc = request.get("monte_carlo")
+        coefficients = mc.get("coefficients") if isinstance(mc, dict) else None
+        ident = coefficients.get("identification_id") if isinstance(coefficients, dict) else None
+        if isinstance(ident, str):
+            from app.identifications import IdentificationService
+
+            hit = await IdentificationService(self.predictions).lookup(ident)
+            if hit is not None:
+                known[ident] = orjson.loads(hit.value)
+        return await anyio.to_thread.run_sync(
+            build_plan, request, self.limits, self.settings.jobs_max_cases, known.get
+        )
+
+    # -- read -----------------------------------------------------------------------------
+
+    async def get(self, job_id: str) -> dict[str, Any]:
+        job = await self._call(self.store.get, job_id)
+        if job is None:
+            raise JobGone(job_id)
+        return job_document(job_id, job)
+
+    async def wait(
+        self, job_id: str, seconds: float, since: dict[str, Any] | None = None
+    ) -> dict[str, Any]:
+        """The job once terminal, or once it differs from ``since``, or after ``seconds``."""
+        deadline = time.monotonic() + seconds
+        doc = await self.get(job_id)
+        while doc["status"] not in TERMINAL_STATUSES and time.monotonic() < deadline:
+            if since is not None and doc != since:
+                return doc
+            await asyncio.sleep(min(0.2, max(0.0, deadline - time.monotonic())))
+            doc = await self.get(job_id)
+        return doc
+
+    async def cancel(self, job_id: str) -> dict[str, Any]:
+        job = await self._call(self.store.get, job_id)
+        if job is None:
+            raise JobGone(job_id)
+        stamp = work.now_iso()
+        cancelled = await self._call(
+            self.store.transition,
+            job_id,
+            ("queued", "running"),
+            {"status": "cancelled", "finished_at": stamp},
+            job["run"],
+        )
+        if cancelled:
+            await self.backend.cancel(job_id, job["run"], int(job.get("chunks") or 0))
+        return await self.get(job_id)
+
+    async def result(self, job_id: str) -> tuple[str, bytes] | None:
+        """(kind, document) of a succeeded job; ``None`` if it has not succeeded; ``JobGone``."""
+        job = await self._call(self.store.get, job_id)
+        if job is None:
+            raise JobGone(job_id)
+        if job["status"] != "succeeded":
+            return None
+        document = await self._call(self.store.result, job_id)
+        if document is None:
+            raise JobGone(job_id)
+        return job["kind"], document
+
+    # -- lifecycle and metrics ------------------------------------------------------------
+
+    async def start(self) -> None:
+        self._metrics_task = asyncio.create_task(self._metrics_loop(), name="jobs-metrics")
+
+    async def _metrics_loop(self) -> None:
+        while True:
+            try:
+                await self.update_metrics()
+            except Exception:
+                log.debug("job metrics not updated", exc_info=True)
+            await asyncio.sleep(2.0)
+
+    async def update_metrics(self) -> None:
+        counts = await self._call(self.store.counts)
+        for status, n in counts.items():
+            JOBS_BY_STATUS.labels(status).set(n)
+        depth = self.backend.queue_depth()
+        if depth is None:
+            depth = await self._call(self.store.queue_depth)
+        JOB_QUEUE_DEPTH.set(depth or 0)
+        for kind, seconds in await self._call(self.store.drain_durations):
+            JOB_DURATION.labels(kind).observe(seconds)
+
+    async def close(self) -> None:
+        if self._metrics_task is not None:
+            self._metrics_task.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await self._metrics_task
+        await self.backend.close()
+        close = getattr(self.store, "close", None)
+        if close is not None:
+            await anyio.to_thread.run_sync(close)

@@ -1,0 +1,195 @@
+"""What a job does, the same wherever it runs (a Celery worker, or the embedded runner).
+
+``run_single`` computes a prediction or an identification document. ``run_chunk`` computes one
+chunk of a sweep into the store (rows keyed by case index), marks it done, and the chunk that
+completes the set assembles the result: finishing is idempotent (a chunk run twice after a
+worker's death writes the same rows and finds the same result), and conditional on the job still
+running in the same run (a cancelled job stays cancelled).
+"""
+
+from __future__ import annotations
+
+import datetime
+import logging
+import time
+import traceback
+from typing import Any
+
+import orjson
+
+from api_schemas import PROBLEM_TYPES, InvalidRequest, Limits
+from api_schemas.jobs import JobKind
+from app import compute
+from app.jobs.store import JobStore
+from app.jobs.sweep import SweepPlan, assemble, compute_chunk, plan_from_json
+
+__all__ = [
+    "now_iso",
+    "run_single",
+    "run_chunk",
+    "finish",
+    "fail",
+    "problem_of",
+    "chunk_range",
+    "mark_running",
+]
+
+log = logging.getLogger("gyrodrift.jobs")
+
+
+def now_iso() -> str:
+    return (
+        datetime.datetime.now(datetime.UTC)
+        .isoformat(timespec="milliseconds")
+        .replace("+00:00", "Z")
+    )
+
+
+def problem_of(exc: BaseException) -> dict[str, Any]:
+    """A problem document for a job that failed with ``exc``."""
+    if isinstance(exc, InvalidRequest):
+        return {
+            "type": PROBLEM_TYPES["invalid-request"],
+            "title": "Invalid request",
+            "status": 422,
+            "detail": str(exc),
+            "errors": [e.as_dict() for e in exc.errors],
+            "error_count": exc.total,
+        }
+    detail = "the computation failed"
+    if isinstance(exc, compute.ComputeFailure):
+        log.error("a job failed: %s", exc)
+    else:
+        detail = f"{type(exc).__name__}: {exc}"[:500]
+        log.error("a job failed: %s", "".join(traceback.format_exception(exc)))
+    return {
+        "type": "about:blank",
+        "title": "Internal Server Error",
+        "status": 500,
+        "detail": detail,
+    }
+
+
+def run_single(kind: JobKind, request: dict[str, Any], limits: Limits) -> bytes:
+    """The document of a prediction or identification job (raises ``InvalidRequest`` or
+    ``ComputeFailure``)."""
+    body = orjson.dumps(request)
+    if kind == "prediction":
+        solved = compute.solve(compute.prepare(body, limits), "/tmp", 1 << 62)
+        assert isinstance(solved.document, bytes)
+        return solved.document
+    from app import identifications  # only when asked: it imports the web layer's types
+
+    prepared = identifications.prepare(body, limits, "identification")
+    return identifications.solve_identification(prepared)
+
+
+def chunk_range(job: dict[str, str], chunk: int) -> tuple[int, int]:
+    size, n = int(job["chunk_size"]), int(job["cases"])
+    return chunk * size, min(n, (chunk + 1) * size)
+
+
+def mark_running(store: JobStore, job_id: str, run: str) -> None:
+    store.transition(
+        job_id,
+        ("queued",),
+        {"status": "running", "started_at": now_iso(), "started_ts": repr(time.time())},
+        run,
+    )
+
+
+def finish(store: JobStore, job_id: str, run: str, kind: str, document: bytes) -> bool:
+    """Store the result and mark the job succeeded (if it is still this run, not cancelled)."""
+    if not store.put_result(job_id, run, document):
+        return False
+    job = store.get(job_id) or {}
+    done = store.transition(
+        job_id,
+        ("running", "queued"),
+        {
+            "status": "succeeded",
+            "progress": "1.0",
+            "finished_at": now_iso(),
+            "result_url": f"/v1/jobs/{job_id}/result",
+        },
+        run,
+    )
+    if done:
+        started = float(job.get("started_ts") or job.get("created_ts") or time.time())
+        store.record_duration(kind, max(0.0, time.time() - started))
+    return done
+
+
+def fail(store: JobStore, job_id: str, run: str, kind: str, exc: BaseException) -> None:
+    job = store.get(job_id) or {}
+    done = store.transition(
+        job_id,
+        ("running", "queued"),
+        {
+            "status": "failed",
+            "finished_at": now_iso(),
+            "error": orjson.dumps(problem_of(exc)).decode(),
+        },
+        run,
+    )
+    if done:
+        started = float(job.get("started_ts") or job.get("created_ts") or time.time())
+        store.record_duration(kind, max(0.0, time.time() - started))
+
+
+_PLANS: dict[tuple[str, str], SweepPlan] = {}
+
+
+def plan_of(store: JobStore, job_id: str, run: str) -> SweepPlan | None:
+    """The job's sweep plan (parsed once per process and run)."""
+    plan = _PLANS.get((job_id, run))
+    if plan is None:
+        spec = store.spec(job_id)
+        if spec is None:
+            return None
+        plan = plan_from_json(orjson.loads(spec)["plan"].encode())
+        if len(_PLANS) > 64:
+            _PLANS.clear()
+        _PLANS[(job_id, run)] = plan
+    return plan
+
+
+def run_chunk(store: JobStore, job_id: str, run: str, chunk: int, limits: Limits) -> str:
+    """Compute ``chunk`` of the sweep ``job_id`` into ``store``; what happened, in a word."""
+    job = store.get(job_id)
+    if job is None or job.get("run") != run:
+        return "gone"
+    if job["status"] not in ("queued", "running"):
+        return job["status"]
+    mark_running(store, job_id, run)
+    plan = plan_of(store, job_id, run)
+    if plan is None:
+        return "gone"
+    start, stop = chunk_range(job, chunk)
+    stopped = False
+
+    def deliver(rows: dict[int, bytes]) -> bool:
+        nonlocal stopped
+        stopped = store.add_rows(job_id, run, rows) < 0
+        return not stopped
+
+    try:
+        compute_chunk(plan, start, stop, limits, on_rows=deliver)
+    except (InvalidRequest, compute.ComputeFailure) as exc:
+        fail(store, job_id, run, "sweep", exc)
+        return "failed"
+    if stopped:
+        return "stopped"
+    done = store.chunk_done(job_id, run, chunk)
+    if done == int(job["chunks"]):
+        finish_sweep(store, job_id, run, plan)
+    return "done"
+
+
+def finish_sweep(store: JobStore, job_id: str, run: str, plan: SweepPlan) -> None:
+    rows = store.rows(job_id, plan.n_cases)
+    missing = [i for i, r in enumerate(rows) if r is None]
+    if missing:  # the job's rows expired or Redis lost them: no partial answer
+        fail(store, job_id, run, "sweep", RuntimeError(f"{len(missing)} case rows were lost"))
+        return
+    finish(store, job_id, run, "sweep", assemble(plan, [r for r in rows if r is not None]))
