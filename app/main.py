@@ -12,12 +12,13 @@ from starlette.middleware.cors import CORSMiddleware
 from api_schemas import DOCUMENT_VERSION
 from app.cache import LruByteCache, TieredCache
 from app.errors import install_error_handlers
+from app.jobs.service import JobService
 from app.logs import configure_logging
 from app.metrics import mark_process_dead
 from app.middleware import REQUEST_ID_HEADER, RequestFraming, RequestObservation
 from app.openapi import API_DESCRIPTION, build_openapi
-from app.routers import health, histories, metrics, pages, plots, predictions
-from app.routers import identifications
+from app.routers import health, histories, identifications, metrics, pages, plots, predictions
+from app.routers import jobs as job_routes
 from app.security import ApiKeys
 from app.service import PredictionService
 from app.settings import Settings
@@ -69,12 +70,18 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         pool = WorkPool(settings.compute_processes, _admission_policy(settings))
         pool.start()
         cache: TieredCache | None = None
+        jobs: JobService | None = None
         try:
             await pool.warm_up()
             cache = _cache(settings)
             app.state.service = PredictionService(settings, cache, pool)
+            jobs = JobService(settings, app.state.service)
+            app.state.jobs = jobs
+            await jobs.start()
             yield
         finally:
+            if jobs is not None:
+                await jobs.close()
             pool.close()
             if cache is not None:
                 await cache.close()
@@ -104,6 +111,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.include_router(plots.router)
     app.include_router(identifications.router)
     app.include_router(identifications.plans)
+    app.include_router(job_routes.router)
     app.include_router(pages.router)  # the bench page, /docs and /redoc from vendored assets
     pages.mount_static(app)
     if settings.cors_origins:
@@ -129,6 +137,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.add_middleware(RequestObservation)  # outermost: sees every request, preflights too
     app.openapi = lambda: build_openapi(app)  # type: ignore[method-assign]
     identifications.install_openapi(app)
+    job_routes.install_openapi(app)
     return app
 
 
