@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import contextlib
 import re
-from collections.abc import AsyncIterator, Callable
+from collections.abc import AsyncIterator, Callable, Iterator
 from typing import Annotated, Any
 
+import kombu.exceptions
 import orjson
+import redis
 from fastapi import APIRouter, Depends, FastAPI, Header, Path
 from pydantic.json_schema import models_json_schema
 from starlette.requests import Request
@@ -54,6 +57,20 @@ def _not_found() -> ProblemException:
     )
 
 
+@contextlib.contextmanager
+def _store_errors() -> Iterator[None]:
+    """Redis (the job store, the broker) not answering: 503, never a guess."""
+    try:
+        yield
+    except (redis.RedisError, kombu.exceptions.OperationalError, OSError):
+        raise ProblemException(
+            503,
+            "Service Unavailable",
+            "the job store (Redis) is not answering; retry shortly",
+            headers={"Retry-After": "2"},
+        ) from None
+
+
 def _json(
     doc: dict[str, Any], status: int = 200, headers: dict[str, str] | None = None
 ) -> Response:
@@ -66,7 +83,8 @@ async def _doc(jobs: JobService, job_id: str) -> dict[str, Any]:
     if _ID.fullmatch(job_id) is None:
         raise _not_found()
     try:
-        return await jobs.get(job_id)
+        with _store_errors():
+            return await jobs.get(job_id)
     except JobGone:
         raise _not_found() from None
 
@@ -114,7 +132,8 @@ async def submit_job(request: Request, jobs: JobsDep) -> Response:
         assert body.data is not None
         data = body.data
     try:
-        job_id, doc = await jobs.submit(data)
+        with _store_errors():
+            job_id, doc = await jobs.submit(data)
     except JobGone:
         raise ProblemException(503, "Service Unavailable", "the job store lost the job") from None
     return _json(doc, 202, {"Location": f"{router.prefix}/{job_id}"})
@@ -145,7 +164,8 @@ async def get_job(
         return _json(doc)
     wait_s = min(float(match.group(1)), MAX_WAIT_S)
     try:
-        doc = await jobs.wait(id, wait_s)
+        with _store_errors():
+            doc = await jobs.wait(id, wait_s)
     except JobGone:
         raise _not_found() from None
     return _json(doc, headers={"Preference-Applied": f"wait={match.group(1)}"})
@@ -165,7 +185,8 @@ async def cancel_job(jobs: JobsDep, id: JobId) -> Response:
     """Cancel a queued or running job (its running work stops within a second)."""
     await _doc(jobs, id)
     try:
-        return _json(await jobs.cancel(id))
+        with _store_errors():
+            return _json(await jobs.cancel(id))
     except JobGone:
         raise _not_found() from None
 
@@ -203,6 +224,9 @@ async def job_events(jobs: JobsDep, id: JobId) -> Response:
                 return
             try:
                 doc = await jobs.wait(id, SSE_HEARTBEAT_S, since=last)
+            except (redis.RedisError, OSError):
+                yield b'event: error\ndata: {"detail":"the job store is not answering"}\n\n'
+                return
             except JobGone:
                 yield b'event: gone\ndata: {"detail":"the job is no longer held"}\n\n'
                 return
@@ -236,7 +260,8 @@ async def get_job_result(request: Request, jobs: JobsDep, id: JobId) -> Response
     """The result of a succeeded job."""
     await _doc(jobs, id)
     try:
-        found = await jobs.result(id)
+        with _store_errors():
+            found = await jobs.result(id)
     except JobGone:
         raise _not_found() from None
     if found is None:
