@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 import textwrap
@@ -25,9 +26,19 @@ PEAK_RSS_MB = 300.0
 scipy and the core takes about 95 MB here; the output arrays of these requests are a few
 hundred bytes, so everything above that is the solver's working memory."""
 WALL_S = 120.0
-ADDRESS_SPACE_BYTES = 2 << 30
+ADDRESS_SPACE_BYTES = 4 << 30
 """The child's address-space limit: an unbounded allocation fails fast with MemoryError
-there instead of taking the host down (the pre-fix code asked for 23 GB)."""
+there instead of taking the host down (the pre-fix code asked for 23 GB). Virtual, not
+resident: the BLAS threads' reservations count, so the child runs them single-threaded."""
+CHILD_ENV = {
+    "PATH": os.environ.get("PATH", ""),
+    "HOME": os.environ.get("HOME", ""),
+    "PYTHONPATH": str(ROOT),
+    "OMP_NUM_THREADS": "1",
+    "OPENBLAS_NUM_THREADS": "1",
+    "MKL_NUM_THREADS": "1",
+}
+"""A clean environment: nothing an earlier test left in os.environ reaches the child."""
 
 _CHILD = textwrap.dedent(
     """
@@ -88,8 +99,9 @@ def _run_child(case: dict[str, Any]) -> dict[str, Any]:
         timeout=WALL_S,
         cwd=ROOT,
         check=False,
+        env=CHILD_ENV,
     )
-    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert proc.returncode == 0, (proc.stdout[-2000:], proc.stderr[-2000:])
     out: dict[str, Any] = json.loads(proc.stdout.strip().splitlines()[-1])
     return out
 
