@@ -20,8 +20,12 @@ __all__ = ["build_openapi", "API_DESCRIPTION"]
 
 API_DESCRIPTION = """\
 Drift prediction of a three-axis gyrostabilized platform standing on the Earth, by the closed-form
-interval propagation of the paper (method `analytic`) or by numerical integration of the full
-model (method `numerical`).
+interval propagation of the paper (method `analytic`), by Chebyshev-Picard iteration of the full
+model (method `picard`: exact to about 1e-12 and the fastest beyond short static cases), or by
+adaptive numerical integration of the full model (method `numerical`, the reference). The default,
+`auto`, takes the analytic method where it needs few intervals and picard elsewhere; a response's
+`method` names the one that ran. Identification of the drift coefficients from bench readings
+(`identify_drift`) and test planning (`plan_test`) use the same model.
 
 **Frames.** `NED`: North-East-Down at the site, fixed on the Earth. Inertial: NED at t = 0.
 Platform: axes X, Y, Z; the initial attitude `C_np(0)` maps platform coordinates to NED, given as
@@ -39,7 +43,7 @@ rotation vector of `C_ip(0)^T C_ip(t)`.
 to SI once, at the edge. Results are SI.
 
 **Defaults.** height 0 m; attitude aligned with NED; at rest; gravity: WGS-84 normal gravity;
-Earth rate 7.292115e-5 rad/s; method `analytic`, tolerance 1e-2, representation `liouville`.
+Earth rate 7.292115e-5 rad/s; method `auto`, tolerance 1e-2, representation `liouville`.
 
 **Caching.** A prediction's `id` is the SHA-256 of the validated request in canonical SI form
 (with the model version); equal requests written differently share it. Responses carry `ETag` and
@@ -47,7 +51,8 @@ Earth rate 7.292115e-5 rad/s; method `analytic`, tolerance 1e-2, representation 
 
 **Authentication.** When the service is configured with API keys, every `/v1` call needs one, as
 `X-API-Key: <key>` or `Authorization: Bearer <key>`; otherwise 401. Without keys configured, the
-operations accept calls without one (their `security` lists the empty requirement `{}`).
+operations declare no security requirement (the schemes stay in `components`), so a generated
+client's plain, unauthenticated client calls them.
 
 **Errors** are problem details (RFC 9457, `application/problem+json`).
 """
@@ -66,13 +71,32 @@ def _area(path: str) -> Area:
     return "v1" if path.startswith("/v1/") else "health"
 
 
-def _mark_optional_security(document: dict[str, Any], keys: ApiKeys) -> None:
-    """Operations that this configuration leaves open accept the empty requirement too."""
+def _drop_open_security(document: dict[str, Any], keys: ApiKeys) -> None:
+    """Operations that this configuration leaves open declare no security requirement at all.
+
+    (Listing the empty requirement ``{}`` beside the schemes would be correct too, but client
+    generators such as openapi-python-client then type every such call for an authenticated
+    client, which has to be given a token even where none is wanted.) The schemes stay declared
+    in ``components``.
+    """
     for path, item in document.get("paths", {}).items():
         for operation in item.values():
-            security = operation.get("security")
-            if security and not keys.guards(_area(path)) and {} not in security:
-                security.append({})
+            if operation.get("security") and not keys.guards(_area(path)):
+                del operation["security"]
+
+
+def _without_null_defaults(node: Any) -> Any:
+    """A schema without its ``"default": null`` entries, which FastAPI's own generation leaves
+    out and pydantic's keeps: the same model either way."""
+    if isinstance(node, dict):
+        return {
+            k: _without_null_defaults(v)
+            for k, v in node.items()
+            if not (k == "default" and v is None)
+        }
+    if isinstance(node, list):
+        return [_without_null_defaults(v) for v in node]
+    return node
 
 
 def build_openapi(app: FastAPI) -> dict[str, Any]:
@@ -88,10 +112,12 @@ def build_openapi(app: FastAPI) -> dict[str, Any]:
         tags=app.openapi_tags,
         separate_input_output_schemas=app.separate_input_output_schemas,
     )
-    _mark_optional_security(document, app.state.api_keys)
+    _drop_open_security(document, app.state.api_keys)
     schemas = document.setdefault("components", {}).setdefault("schemas", {})
     for name, schema in _component_schemas().items():
-        if name in schemas and schemas[name] != schema:
+        if name in schemas and _without_null_defaults(schemas[name]) != _without_null_defaults(
+            schema
+        ):
             raise RuntimeError(f"two different OpenAPI schemas are named {name!r}")
         schemas[name] = schema
     app.openapi_schema = document

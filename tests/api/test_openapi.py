@@ -42,6 +42,11 @@ async def test_operation_ids_and_paths(document: dict[str, Any]) -> None:
         ("/v1/identifications", "post"): "identify_drift",
         ("/v1/identifications/{id}", "get"): "get_identification",
         ("/v1/test-plans", "post"): "plan_test",
+        ("/v1/jobs", "post"): "submit_job",
+        ("/v1/jobs/{id}", "get"): "get_job",
+        ("/v1/jobs/{id}", "delete"): "cancel_job",
+        ("/v1/jobs/{id}/events", "get"): "job_events",
+        ("/v1/jobs/{id}/result", "get"): "get_job_result",
         ("/healthz", "get"): "healthz",
         ("/readyz", "get"): "readyz",
     }

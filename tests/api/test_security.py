@@ -108,7 +108,7 @@ async def test_the_document_declares_both_schemes(keyed: httpx.AsyncClient) -> N
     post = document["paths"]["/v1/predictions"]["post"]
     assert post["security"] == [{"ApiKey": []}, {"Bearer": []}]  # required here
     assert "401" in post["responses"]
-    assert {} in document["paths"]["/healthz"]["get"]["security"]  # open here
+    assert "security" not in document["paths"]["/healthz"]["get"]  # open here: no requirement
 
 
 def test_every_key_is_compared() -> None:
