@@ -112,6 +112,10 @@ return 1
 """
 
 
+def _text(value: object) -> str:
+    return value.decode() if isinstance(value, bytes) else str(value)
+
+
 class RedisJobStore:
     """Job state in Redis under ``{prefix}job:{id}...``; every key expires after ``ttl_s``."""
 
@@ -149,7 +153,7 @@ class RedisJobStore:
         return [x for kv in fields.items() for x in kv]
 
     def create(self, job_id: str, fields: dict[str, str], spec: bytes) -> bool:
-        args = [self.ttl_s, spec, *self._flat(fields)]
+        args: list[bytes | str | int] = [self.ttl_s, spec, *self._flat(fields)]
         created = bool(self._create(keys=self._keys(job_id), args=args))
         if created:
             self._index(job_id, fields["status"])
@@ -159,7 +163,7 @@ class RedisJobStore:
         raw = self.client.hgetall(self._k(job_id))
         if not raw:
             return None
-        return {k.decode(): v.decode() for k, v in raw.items()}
+        return {_text(k): _text(v) for k, v in raw.items()}
 
     def spec(self, job_id: str) -> bytes | None:
         value = self.client.get(self._k(job_id, "spec"))
@@ -177,7 +181,7 @@ class RedisJobStore:
     def add_rows(self, job_id: str, run: str, rows: dict[int, bytes]) -> int:
         if not rows:
             return 0
-        flat: list[object] = [x for i, row in rows.items() for x in (str(i), row)]
+        flat: list[bytes | str | int] = [x for i, row in rows.items() for x in (str(i), row)]
         keys = [self._k(job_id), self._k(job_id, "rows")]
         return int(self._add_rows(keys=keys, args=[run, self.ttl_s, *flat]))
 
@@ -186,7 +190,7 @@ class RedisJobStore:
         out: list[bytes | None] = []
         for start in range(0, n, 5000):
             fields = [str(i) for i in range(start, min(n, start + 5000))]
-            out.extend(self.client.hmget(key, fields))
+            out.extend(v if isinstance(v, bytes) else None for v in self.client.hmget(key, fields))
         return out
 
     def chunk_done(self, job_id: str, run: str, chunk: int) -> int:
@@ -221,13 +225,13 @@ class RedisJobStore:
     def drain_durations(self) -> list[tuple[str, float]]:
         items = self.client.lpop(f"{self.prefix}jobs:durations", 1000) or []
         out = []
-        for item in items:  # type: ignore[union-attr]
-            kind, _, seconds = item.decode().partition(" ")
+        for item in items if isinstance(items, list) else []:
+            kind, _, seconds = _text(item).partition(" ")
             out.append((kind, float(seconds)))
         return out
 
     def queue_depth(self) -> int | None:
-        return int(self.client.llen(self.queue))  # type: ignore[arg-type]
+        return int(self.client.llen(self.queue))
 
     def close(self) -> None:
         self.client.close()
@@ -255,7 +259,7 @@ class MemoryJobStore:
 
     def _drop(self, job_id: str) -> None:
         for table in (self._jobs, self._specs, self._rows, self._done, self._results):
-            table.pop(job_id, None)  # type: ignore[attr-defined]
+            table.pop(job_id, None)
 
     def create(self, job_id: str, fields: dict[str, str], spec: bytes) -> bool:
         with self._lock:
@@ -332,7 +336,7 @@ class MemoryJobStore:
     def counts(self) -> dict[str, int]:
         with self._lock:
             self._purge()
-            out = dict.fromkeys(STATUSES, 0)
+            out: dict[str, int] = dict.fromkeys(STATUSES, 0)
             for job in self._jobs.values():
                 out[job["status"]] += 1
             return out

@@ -15,7 +15,6 @@ cases; what chunking saves is the per-task transport and bookkeeping, not numeri
 from __future__ import annotations
 
 import copy
-import itertools
 import math
 import time
 from collections.abc import Callable, Iterator
@@ -493,5 +492,3 @@ def _cell(value: Any) -> str:
         return '"' + text.replace('"', '""') + '"'
     return text
 
-
-_ = itertools  # product order is decoded by index (see _vary_values)

@@ -1,0 +1,308 @@
+"""``/v1/jobs`` in embedded mode (no Redis): jobs run in the app's own compute pool.
+
+Sweep cases are checked against the same requests sent one by one to ``POST /v1/predictions``
+(the requests written out here): both run the same deterministic computation and JSON carries
+floats exactly, so the values must be equal (compared with 1e-12 relative, for float formatting
+only). The Monte Carlo samples are checked against their definition (sigma: independent normal
+draws, the sample mean and spread of the drawn coefficients).
+"""
+
+from __future__ import annotations
+
+import copy
+from collections.abc import AsyncIterator
+from typing import Any
+
+import httpx
+import numpy as np
+import pytest
+
+from app.main import create_app
+from app.settings import Settings
+from tests.api.conftest import serving
+
+pytestmark = pytest.mark.anyio
+
+
+@pytest.fixture(scope="module")
+async def jobs_api(anyio_backend: str) -> AsyncIterator[httpx.AsyncClient]:
+    app = create_app(Settings(compute_processes=1, jobs_chunk_s=0.05, redis_url=None))
+    async with serving(app) as client:
+        yield client
+
+
+@pytest.fixture
+def base(seed_request: dict[str, Any]) -> dict[str, Any]:
+    request = copy.deepcopy(seed_request)
+    request["method"] = "picard"
+    return request
+
+
+async def _done(client: httpx.AsyncClient, job_id: str) -> dict[str, Any]:
+    for _ in range(60):
+        r = await client.get(f"/v1/jobs/{job_id}", headers={"Prefer": "wait=5"})
+        assert r.status_code == 200, r.text
+        doc: dict[str, Any] = r.json()
+        if doc["status"] in ("succeeded", "failed", "cancelled"):
+            return doc
+    raise AssertionError("job did not finish")
+
+
+async def _single(client: httpx.AsyncClient, request: dict[str, Any]) -> dict[str, Any]:
+    r = await client.post("/v1/predictions", json=request)
+    assert r.status_code == 200, r.text
+    doc: dict[str, Any] = r.json()
+    return doc
+
+
+def _assert_case_equals(case: dict[str, Any], single: dict[str, Any], times: list[float]) -> None:
+    t = np.asarray(single["t_s"])
+    idx = [int(np.argmin(np.abs(t - x))) for x in times]
+    np.testing.assert_array_equal(case["t_s"], t[idx])
+    for name in ("nu_rad_s", "rotation_angle_rad"):
+        np.testing.assert_allclose(case[name], np.asarray(single[name])[idx], rtol=1e-12, atol=0)
+    for a in "xyz":
+        want = np.asarray(single["drift_angle_rad"][a])[idx]
+        np.testing.assert_allclose(case["drift_angle_rad"][a], want, rtol=1e-12, atol=0)
+
+
+async def test_vary_sweep_equals_the_cases_sent_one_by_one(
+    jobs_api: httpx.AsyncClient, base: dict[str, Any]
+) -> None:
+    body = {
+        "kind": "sweep",
+        "request": {
+            "base": base,
+            "vary": [
+                {"path": "attitude.yaw_deg", "values": [0.0, 45.0, 90.0]},
+                {"path": "site.latitude_deg", "values": [0.0, 60.0]},
+            ],
+            "report_times_s": [100.0, 1000.0],
+        },
+    }
+    r = await jobs_api.post("/v1/jobs", json=body)
+    assert r.status_code == 202, r.text
+    job = r.json()
+    assert r.headers["location"] == f"/v1/jobs/{job['id']}"
+    assert job["kind"] == "sweep" and job["cases"] == 6 and job["status"] in ("queued", "running")
+    doc = await _done(jobs_api, job["id"])
+    assert doc["status"] == "succeeded" and doc["progress"] == 1.0
+    assert doc["created_at"] <= doc["started_at"] <= doc["finished_at"]
+    assert doc["result_url"] == f"/v1/jobs/{job['id']}/result" and doc["error"] is None
+    result = (await jobs_api.get(doc["result_url"])).json()
+    n = 0
+    for yaw in (0.0, 45.0, 90.0):  # the last path varies fastest
+        for lat in (0.0, 60.0):
+            case = result["cases"][n]
+            assert case["values"] == {"attitude.yaw_deg": yaw, "site.latitude_deg": lat}
+            request = copy.deepcopy(base)
+            request["attitude"]["yaw_deg"] = yaw
+            request["site"]["latitude_deg"] = lat
+            _assert_case_equals(case, await _single(jobs_api, request), [100.0, 1000.0])
+            n += 1
+    csv = await jobs_api.get(doc["result_url"], headers={"Accept": "text/csv"})
+    assert csv.status_code == 200 and csv.headers["content-type"].startswith("text/csv")
+    lines = csv.text.strip().splitlines()
+    assert lines[0].startswith("case,attitude.yaw_deg,site.latitude_deg,t_s,nu_rad_s")
+    assert len(lines) == 1 + 6 * 2
+    # Resubmission: the same job, by id; its document, not a new run.
+    again = await jobs_api.post("/v1/jobs", json=body)
+    assert again.status_code == 202 and again.json() == doc
+
+
+async def test_cases_sweep_merges_partial_requests(
+    jobs_api: httpx.AsyncClient, base: dict[str, Any]
+) -> None:
+    cases = [{"attitude": {"roll_deg": 20.0}}, {"site": {"latitude_deg": -33.0}, "method": "auto"}]
+    body = {"kind": "sweep", "request": {"base": base, "cases": cases}}
+    job = (await jobs_api.post("/v1/jobs", json=body)).json()
+    doc = await _done(jobs_api, job["id"])
+    assert doc["status"] == "succeeded", doc
+    result = (await jobs_api.get(doc["result_url"])).json()
+    assert result["cases"][0]["values"] == {"attitude.roll_deg": 20.0}
+    assert result["cases"][1]["values"] == {"site.latitude_deg": -33.0, "method": "auto"}
+    first = copy.deepcopy(base)
+    first["attitude"]["roll_deg"] = 20.0
+    second = copy.deepcopy(base)
+    second["site"]["latitude_deg"] = -33.0
+    second["method"] = "auto"
+    for case, request in zip(result["cases"], (first, second), strict=True):
+        _assert_case_equals(case, await _single(jobs_api, request), [1000.0])
+
+
+async def test_monte_carlo_sigma(jobs_api: httpx.AsyncClient, base: dict[str, Any]) -> None:
+    terms = base["drift"]["terms"]
+    sigma = [[0.0, 0.0, 0.0] for _ in terms]
+    sigma[0] = [1e-7, 2e-7, 0.0]
+    mc = {"samples": 40, "seed": 7, "coefficients": {"sigma": sigma}, "percentiles": [10, 90]}
+    body = {"kind": "sweep", "request": {"base": base, "monte_carlo": mc}}
+    job = (await jobs_api.post("/v1/jobs", json=body)).json()
+    doc = await _done(jobs_api, job["id"])
+    assert doc["status"] == "succeeded", doc
+    result = (await jobs_api.get(doc["result_url"])).json()
+    cases = result["cases"]
+    assert len(cases) == 40
+    drawn = np.array([c["values"]["drift.terms.0.coefficients"] for c in cases])
+    c0 = np.asarray(terms[0]["coefficients"])
+    z = (drawn - c0)[:, :2] / np.array([1e-7, 2e-7])
+    assert np.all(drawn[:, 2] == c0[2])  # sigma 0: untouched
+    assert abs(z.mean()) < 4 / np.sqrt(80) and 0.6 < z.std() < 1.4  # N(0, 1), 80 draws
+    summary = result["summary"]
+    nu = np.array([c["nu_rad_s"][0] for c in cases])
+    np.testing.assert_allclose(summary["nu_rad_s"]["mean"][0], nu.mean(), rtol=1e-12)
+    np.testing.assert_allclose(summary["nu_rad_s"]["p90"][0], np.percentile(nu, 90), rtol=1e-12)
+    # One case, sent alone, gives the same numbers.
+    request = copy.deepcopy(base)
+    request["drift"]["terms"][0]["coefficients"] = cases[3]["values"]["drift.terms.0.coefficients"]
+    _assert_case_equals(cases[3], await _single(jobs_api, request), [1000.0])
+    # The same seed, the same samples (the same job id); another seed, others.
+    other = copy.deepcopy(body)
+    other["request"]["monte_carlo"]["seed"] = 8
+    other_job = (await jobs_api.post("/v1/jobs", json=other)).json()
+    assert other_job["id"] != job["id"]
+    other_doc = await _done(jobs_api, other_job["id"])
+    other_cases = (await jobs_api.get(other_doc["result_url"])).json()["cases"]
+    assert other_cases[0]["values"] != cases[0]["values"]
+
+
+async def test_prediction_job_gives_the_prediction_document(
+    jobs_api: httpx.AsyncClient, base: dict[str, Any]
+) -> None:
+    job = (await jobs_api.post("/v1/jobs", json={"kind": "prediction", "request": base})).json()
+    assert job["cases"] is None
+    doc = await _done(jobs_api, job["id"])
+    assert doc["status"] == "succeeded"
+    result = await jobs_api.get(doc["result_url"])
+    assert result.json() == await _single(jobs_api, base)
+
+
+async def test_events_stream_until_the_end(
+    jobs_api: httpx.AsyncClient, base: dict[str, Any]
+) -> None:
+    body = {
+        "kind": "sweep",
+        "request": {"base": base, "vary": [{"path": "site.height_m", "values": [0.0, 10.0]}]},
+    }
+    job = (await jobs_api.post("/v1/jobs", json=body)).json()
+    events: list[str] = []
+    progress: list[float] = []
+    async with jobs_api.stream("GET", f"/v1/jobs/{job['id']}/events") as r:
+        assert r.headers["content-type"].startswith("text/event-stream")
+        async for line in r.aiter_lines():
+            if line.startswith("event: "):
+                events.append(line.removeprefix("event: "))
+            if line.startswith("data: "):
+                import orjson
+
+                progress.append(orjson.loads(line.removeprefix("data: "))["progress"])
+    assert events[-1] == "succeeded"
+    assert progress == sorted(progress) and progress[-1] == 1.0
+
+
+async def test_cancel_stops_a_sweep(jobs_api: httpx.AsyncClient, base: dict[str, Any]) -> None:
+    yaws = [float(k) / 3 for k in range(600)]
+    body = {
+        "kind": "sweep",
+        "request": {"base": base, "vary": [{"path": "attitude.yaw_deg", "values": yaws}]},
+    }
+    job = (await jobs_api.post("/v1/jobs", json=body)).json()
+    r = await jobs_api.delete(f"/v1/jobs/{job['id']}")
+    assert r.status_code == 200
+    doc = r.json()
+    assert doc["status"] == "cancelled" and doc["finished_at"] is not None
+    later = await jobs_api.get(f"/v1/jobs/{job['id']}", headers={"Prefer": "wait=1"})
+    assert later.json() == doc  # nothing moves after the cancel
+    assert (await jobs_api.get(f"/v1/jobs/{job['id']}/result")).status_code == 409
+    # A cancelled job submitted again runs again, to the end.
+    again = await jobs_api.post("/v1/jobs", json=body)
+    assert again.json()["id"] == job["id"] and again.json()["status"] in ("queued", "running")
+    await jobs_api.delete(f"/v1/jobs/{job['id']}")
+
+
+async def test_unknown_job_is_404(jobs_api: httpx.AsyncClient) -> None:
+    for path in ("/v1/jobs/" + "0" * 64, "/v1/jobs/nope", "/v1/jobs/" + "0" * 64 + "/result"):
+        r = await jobs_api.get(path)
+        assert r.status_code == 404
+        assert r.headers["content-type"].startswith("application/problem+json")
+    assert (await jobs_api.delete("/v1/jobs/" + "1" * 64)).status_code == 404
+
+
+@pytest.mark.parametrize(
+    ("request_", "loc"),
+    [
+        ({"kind": "sweep", "request": {"vary": []}}, ["body", "request", "base"]),
+        (
+            {"kind": "sweep", "request": {"BASE": {"vary": [{"path": "a", "values": [1]}]}}},
+            ["body", "request", "BASE"],
+        ),
+        ({"kind": "sweep", "request": {"vary": [{"path": "x..y", "values": [1]}]}}, None),
+        ({"kind": "nope", "request": {}}, ["body", "kind"]),
+    ],
+)
+async def test_bad_job_requests_are_422(
+    jobs_api: httpx.AsyncClient, request_: dict[str, Any], loc: list[Any] | None
+) -> None:
+    r = await jobs_api.post("/v1/jobs", json=request_)
+    assert r.status_code == 422, r.text
+    if loc is not None:
+        assert loc in [e["loc"] for e in r.json()["errors"]]
+
+
+async def test_bad_sweep_paths_and_values_are_422_with_their_field_paths(
+    jobs_api: httpx.AsyncClient, base: dict[str, Any]
+) -> None:
+    def sweep(**extra: Any) -> dict[str, Any]:
+        return {"kind": "sweep", "request": {"base": base, **extra}}
+
+    cases = [
+        (sweep(vary=[{"path": "attitude.yawdeg", "values": [1.0]}]), ["vary", 0, "path"]),
+        (sweep(vary=[{"path": "site.latitude_deg", "values": [0.0, 95.0]}]), ["vary", 0, "values", 1]),
+        (sweep(vary=[{"path": "drift.terms.9.coefficients", "values": [[0, 0, 0]]}]), ["vary", 0, "path"]),
+        (
+            sweep(
+                vary=[
+                    {"path": "attitude.yaw_deg", "values": [0.0]},
+                    {"path": "attitude.pitch_deg", "values": [0.0, "ten"]},
+                ]
+            ),
+            ["vary", 1, "values", 1],
+        ),
+        (sweep(cases=[{}, {"site": {"latitude_deg": 100.0}}]), ["cases", 1, "site", "latitude_deg"]),
+        (sweep(vary=[{"path": "site.height_m", "values": [1.0]}], report_times_s=[3.0]), ["report_times_s", 0]),
+        (
+            sweep(monte_carlo={"samples": 3, "coefficients": {"sigma": [[1e-9, 0, 0]]}}),
+            ["monte_carlo", "coefficients", "sigma"],
+        ),
+        (
+            sweep(monte_carlo={"samples": 3, "coefficients": {"covariance": [[1.0]]}}),
+            ["monte_carlo", "coefficients", "covariance"],
+        ),
+        (
+            sweep(
+                vary=[
+                    {"path": "site.height_m", "values": [float(k) for k in range(1000)]},
+                    {"path": "attitude.yaw_deg", "values": [k / 10 for k in range(1000)]},
+                ]
+            ),
+            ["vary"],
+        ),
+        (
+            sweep(vary=[{"path": "site.height_m", "values": [1.0]}] * 2),
+            [],
+        ),
+        ({"kind": "prediction", "request": {**base, "method": "best"}}, ["method"]),
+    ]  # fmt: skip
+    for body, tail in cases:
+        r = await jobs_api.post("/v1/jobs", json=body)
+        assert r.status_code == 422, (tail, r.text)
+        locs = [e["loc"] for e in r.json()["errors"]]
+        assert any(loc[: 2 + len(tail)] == ["body", "request", *tail] for loc in locs), (tail, locs)
+
+
+async def test_job_metrics(jobs_api: httpx.AsyncClient) -> None:
+    app = jobs_api._transport.app  # type: ignore[attr-defined]
+    await app.state.jobs.update_metrics()
+    text = (await jobs_api.get("/metrics")).text
+    assert 'gyrodrift_jobs{status="succeeded"}' in text
+    assert "gyrodrift_job_queue_depth" in text
+    assert 'gyrodrift_job_duration_seconds_count{kind="sweep"}' in text
