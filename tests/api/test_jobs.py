@@ -15,6 +15,7 @@ from typing import Any
 
 import httpx
 import numpy as np
+import orjson
 import pytest
 
 from app.main import create_app
@@ -135,7 +136,7 @@ async def test_monte_carlo_sigma(jobs_api: httpx.AsyncClient, base: dict[str, An
     sigma = [[0.0, 0.0, 0.0] for _ in terms]
     sigma[0] = [1e-7, 2e-7, 0.0]
     mc = {"samples": 40, "seed": 7, "coefficients": {"sigma": sigma}, "percentiles": [10, 90]}
-    body = {"kind": "sweep", "request": {"base": base, "monte_carlo": mc}}
+    body: dict[str, Any] = {"kind": "sweep", "request": {"base": base, "monte_carlo": mc}}
     job = (await jobs_api.post("/v1/jobs", json=body)).json()
     doc = await _done(jobs_api, job["id"])
     assert doc["status"] == "succeeded", doc
@@ -192,8 +193,6 @@ async def test_events_stream_until_the_end(
             if line.startswith("event: "):
                 events.append(line.removeprefix("event: "))
             if line.startswith("data: "):
-                import orjson
-
                 progress.append(orjson.loads(line.removeprefix("data: "))["progress"])
     assert events[-1] == "succeeded"
     assert progress == sorted(progress) and progress[-1] == 1.0
@@ -254,10 +253,16 @@ async def test_bad_sweep_paths_and_values_are_422_with_their_field_paths(
     def sweep(**extra: Any) -> dict[str, Any]:
         return {"kind": "sweep", "request": {"base": base, **extra}}
 
-    cases = [
+    cases: list[tuple[dict[str, Any], list[Any]]] = [
         (sweep(vary=[{"path": "attitude.yawdeg", "values": [1.0]}]), ["vary", 0, "path"]),
-        (sweep(vary=[{"path": "site.latitude_deg", "values": [0.0, 95.0]}]), ["vary", 0, "values", 1]),
-        (sweep(vary=[{"path": "drift.terms.9.coefficients", "values": [[0, 0, 0]]}]), ["vary", 0, "path"]),
+        (
+            sweep(vary=[{"path": "site.latitude_deg", "values": [0.0, 95.0]}]),
+            ["vary", 0, "values", 1],
+        ),
+        (
+            sweep(vary=[{"path": "drift.terms.9.coefficients", "values": [[0, 0, 0]]}]),
+            ["vary", 0, "path"],
+        ),
         (
             sweep(
                 vary=[
@@ -267,8 +272,14 @@ async def test_bad_sweep_paths_and_values_are_422_with_their_field_paths(
             ),
             ["vary", 1, "values", 1],
         ),
-        (sweep(cases=[{}, {"site": {"latitude_deg": 100.0}}]), ["cases", 1, "site", "latitude_deg"]),
-        (sweep(vary=[{"path": "site.height_m", "values": [1.0]}], report_times_s=[3.0]), ["report_times_s", 0]),
+        (
+            sweep(cases=[{}, {"site": {"latitude_deg": 100.0}}]),
+            ["cases", 1, "site", "latitude_deg"],
+        ),
+        (
+            sweep(vary=[{"path": "site.height_m", "values": [1.0]}], report_times_s=[3.0]),
+            ["report_times_s", 0],
+        ),
         (
             sweep(monte_carlo={"samples": 3, "coefficients": {"sigma": [[1e-9, 0, 0]]}}),
             ["monte_carlo", "coefficients", "sigma"],
@@ -291,7 +302,7 @@ async def test_bad_sweep_paths_and_values_are_422_with_their_field_paths(
             [],
         ),
         ({"kind": "prediction", "request": {**base, "method": "best"}}, ["method"]),
-    ]  # fmt: skip
+    ]
     for body, tail in cases:
         r = await jobs_api.post("/v1/jobs", json=body)
         assert r.status_code == 422, (tail, r.text)

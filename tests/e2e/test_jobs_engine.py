@@ -98,7 +98,7 @@ def lab() -> Iterator[Lab]:
 
 
 def _base(horizon: str = "horizon_1000s") -> dict[str, Any]:
-    base = copy.deepcopy(load_vectors()[horizon]["request"])
+    base: dict[str, Any] = copy.deepcopy(load_vectors()[horizon]["request"])
     base["method"] = "picard"
     return base
 
