@@ -56,6 +56,29 @@ services:
 
   replica-a: *replica
 
+  # Job workers (POST /v1/jobs): Celery over the same Redis; scale with --scale worker=N.
+  worker:
+    build: .
+    image: gyrodrift:latest
+    restart: unless-stopped
+    command: ["python", "-m", "app.worker"]
+    environment:
+      GYRODRIFT_REDIS_URL: redis://redis:6379/0
+      GYRODRIFT_JOBS_WORKER_CONCURRENCY: "2"
+      GYRODRIFT_LOG_FORMAT: json
+    deploy:
+      replicas: 2
+    healthcheck:  # some worker on the queue answers a ping
+      test: ["CMD", "python", "-m", "celery", "--app", "app.worker:celery", "inspect", "ping", "--timeout", "5"]
+      interval: 30s
+      timeout: 10s
+      start_period: 30s
+      retries: 3
+    depends_on:
+      redis:
+        condition: service_healthy
+    stop_grace_period: 40s
+
   replica-b: *replica
 
   proxy:
