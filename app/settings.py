@@ -159,8 +159,10 @@ class Settings(BaseSettings):
         0.5, gt=0.0, description="estimated CPU seconds of one chunk of sweep cases"
     )
     jobs_min_chunks: int = Field(
-        8, ge=1, description="a sweep with this many cases or more is split into at least this "
-        "many chunks (spread over the workers)"
+        8,
+        ge=1,
+        description="a sweep with this many cases or more is split into at least this "
+        "many chunks (spread over the workers)",
     )
     jobs_max_cases: int = Field(100_000, ge=1, description="most cases in one sweep")
     jobs_worker_concurrency: int = Field(

@@ -491,4 +491,3 @@ def _cell(value: Any) -> str:
     if any(ch in text for ch in ',"\n'):
         return '"' + text.replace('"', '""') + '"'
     return text
-
