@@ -19,6 +19,7 @@ from pydantic import (
     ConfigDict,
     Discriminator,
     Field,
+    GetJsonSchemaHandler,
     Tag,
     ValidationError,
     ValidationInfo,
@@ -26,7 +27,8 @@ from pydantic import (
     WrapValidator,
     field_validator,
 )
-from pydantic_core import PydanticCustomError
+from pydantic.json_schema import JsonSchemaValue
+from pydantic_core import CoreSchema, PydanticCustomError
 
 from api_schemas.errors import FieldError, InvalidRequest
 from api_schemas.limits import Limits
@@ -145,6 +147,50 @@ class Attitude(_Strict):
                 f"quaternion norm is {norm:.9g}; it must be 1 within {QUATERNION_NORM_TOLERANCE:g}",
             )
         return q
+
+    @classmethod
+    def __get_pydantic_json_schema__(
+        cls, core_schema: CoreSchema, handler: GetJsonSchemaHandler
+    ) -> JsonSchemaValue:
+        """The document says what the service accepts: one of two forms, angles or quaternion.
+
+        Validation stays one model (it names the fields given together when both forms are
+        mixed); the schema is a ``oneOf``, so that generated clients have one class per form and
+        never send default angles beside a quaternion.
+        """
+        schema = handler.resolve_ref_schema(handler(core_schema))
+        props = schema.pop("properties")
+        schema.pop("additionalProperties", None)
+        angles = {k: props[k] for k in ("yaw_deg", "pitch_deg", "roll_deg")}
+        angles["quaternion"] = {"type": "null", "description": "No quaternion (may be omitted)."}
+        quaternion = {k: v for k, v in props["quaternion"].items() if k not in ("default",)}
+        quaternion = next(
+            (
+                option
+                for option in quaternion.get("anyOf", [quaternion])
+                if option.get("type") == "array"
+            ),
+            quaternion,
+        ) | {"description": props["quaternion"].get("description", "")}
+        schema["oneOf"] = [
+            {
+                "title": "AttitudeAngles",
+                "type": "object",
+                "description": "Yaw, pitch and roll, deg (each 0 when omitted).",
+                "properties": angles,
+                "additionalProperties": False,
+            },
+            {
+                "title": "AttitudeQuaternion",
+                "type": "object",
+                "description": "A Hamilton unit quaternion, and nothing else.",
+                "properties": {"quaternion": quaternion},
+                "required": ["quaternion"],
+                "additionalProperties": False,
+            },
+        ]
+        schema.pop("type", None)
+        return schema
 
 
 class DriftTerm(_Strict):

@@ -113,7 +113,9 @@ async def test_every_request_field_is_described(document: dict[str, Any]) -> Non
     ]
     for model in request_models:
         assert schemas[model].get("description"), model
-        for name, prop in schemas[model]["properties"].items():
+        forms = schemas[model].get("oneOf", [schemas[model]])  # Attitude: angles or quaternion
+        properties = {name: prop for form in forms for name, prop in form["properties"].items()}
+        for name, prop in properties.items():
             if "$ref" in prop or any("$ref" in s for s in prop.get("anyOf", [])):
                 continue  # described by the referenced schema
             assert prop.get("description"), f"{model}.{name}"
@@ -132,7 +134,11 @@ async def test_conventions_are_stated(document: dict[str, Any]) -> None:
         "Rz(yaw) Ry(pitch) Rx(roll)",
     ):
         assert phrase in text, phrase
-    quaternion = document["components"]["schemas"]["Attitude"]["properties"]["quaternion"]
+    angles, quaternion_form = document["components"]["schemas"]["Attitude"]["oneOf"]
+    assert set(angles["properties"]) >= {"yaw_deg", "pitch_deg", "roll_deg"}
+    assert quaternion_form["required"] == ["quaternion"]
+    assert not angles["additionalProperties"] and not quaternion_form["additionalProperties"]
+    quaternion = quaternion_form["properties"]["quaternion"]
     assert "platform coordinates to NED" in quaternion["description"]
 
 

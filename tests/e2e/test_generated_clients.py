@@ -30,7 +30,7 @@ def _run(command: list[str], cwd: Path) -> subprocess.CompletedProcess[str]:
 
 def test_openapi_python_client_calls_both_operations(server: Server, tmp_path: Path) -> None:
     package = "gyrodrift_generated_client"
-    _run(
+    generated = _run(
         [
             str(BIN / "openapi-python-client"),
             "generate",
@@ -40,10 +40,15 @@ def test_openapi_python_client_calls_both_operations(server: Server, tmp_path: P
             "none",
             "--output-path",
             str(tmp_path / package),
-            "--fail-on-warning",
         ],
         cwd=tmp_path,
     )
+    # openapi-python-client types no image responses: the plot operations are generated without
+    # a parsed body, and say so. Any other warning is a defect of the document.
+    warnings = [
+        line for line in generated.stdout.splitlines() if line.startswith("WARNING parsing")
+    ]
+    assert all("/plot." in line for line in warnings), generated.stdout[-3000:]
     sys.path.insert(0, str(tmp_path))
     try:
         client_mod: Any = importlib.import_module(package)
@@ -60,6 +65,15 @@ def test_openapi_python_client_calls_both_operations(server: Server, tmp_path: P
             assert len(prediction.t_s) == 101 and len(prediction.omega_platform_rad_s.x) == 101
             assert prediction.intervals and prediction.intervals[0].t_start_s == 0.0
             assert response.headers["etag"] == f'"{prediction.id}"'
+
+            # The attitude is one of two forms: a quaternion alone is sent as written, with no
+            # default angles beside it.
+            quaternion_body = models.PredictionRequest.from_dict(
+                SEED_SCENARIO_REQUEST | {"attitude": {"quaternion": [1.0, 0.0, 0.0, 0.0]}}
+            )
+            assert "yaw_deg" not in quaternion_body.to_dict()["attitude"]
+            by_quaternion = predict.sync_detailed(client=client, body=quaternion_body)
+            assert by_quaternion.status_code == 200, by_quaternion.content[:500]
 
             fetched = get.sync_detailed(id=prediction.id, client=client)
             assert fetched.status_code == 200
