@@ -49,6 +49,14 @@ _CHILD = textwrap.dedent(
     from dataclasses import replace
     from core.examples import seed_scenario
 
+    def peak_rss_mb():
+        # VmHWM belongs to this process image; ru_maxrss would carry over the peak of the
+        # forked parent (the test runner) across exec.
+        for line in open("/proc/self/status"):
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) / 1024.0
+        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
     case = json.loads(sys.argv[1])
     model = seed_scenario()
     if case["drift"] is not None:
@@ -67,7 +75,7 @@ _CHILD = textwrap.dedent(
         "finite": finite,
         "message": message,
         "seconds": time.perf_counter() - start,
-        "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0,
+        "peak_rss_mb": peak_rss_mb(),
     }}))
     """
 )
