@@ -954,31 +954,28 @@ def _scale_into(out3: FloatArray, s: FloatArray, v: Vec) -> None:
 
 
 def _interval_constants(
-    q_k: tuple[float, float, float, float], c: Vec, c_np0: FloatArray
-) -> tuple[FloatArray, FloatArray, FloatArray, Vec, Vec]:
-    """Per-interval constants of the sampled series.
+    q_k: tuple[float, float, float, float], c: Vec, c_np0: tuple[float, ...]
+) -> tuple[FloatArray, FloatArray, Vec, Vec]:
+    """Per-interval constants of the sampled series, in plain floats but for two small arrays.
 
     On the interval ``E(tau) = E_k Rot(c, theta)``, whose quaternion is
     ``cos(theta/2) q_k + sin(theta/2) p_k`` with ``p_k = q_k (0, c)``; and since
     ``Rot(c, theta) c = c``, the inertial rate is ``nu C_np0 R(q_k) c``: a fixed direction.
-    Returns ``q_k``, ``p_k`` (4,), that direction (3,), and the axis and the direction as
-    plain floats.
+    Returns the vector and the scalar parts of ``[q_k; p_k]`` ((2, 3) and (2,), the factors
+    of one matrix product with ``[cos, sin]``), the axis and that direction.
     """
     w, x, y, z = q_k
     cx, cy, cz = c
-    p_k = [-(x * cx + y * cy + z * cz), w * cx + y * cz - z * cy, w * cy + z * cx - x * cz]
-    p_k.append(w * cz + x * cy - y * cx)
+    pw, px = -(x * cx + y * cy + z * cz), w * cx + y * cz - z * cy
+    py, pz = w * cy + z * cx - x * cz, w * cz + x * cy - y * cx
     e = _dcm_plain(q_k)
-    d = [e[0] * cx + e[1] * cy + e[2] * cz, e[3] * cx + e[4] * cy + e[5] * cz]
-    d.append(e[6] * cx + e[7] * cy + e[8] * cz)
-    direction = c_np0 @ np.array(d)
-    return (
-        np.array(q_k),
-        np.array(p_k),
-        np.asarray(direction),
-        c,
-        (float(direction[0]), float(direction[1]), float(direction[2])),
-    )
+    d = _mat_t_vec(_transpose(e), c)  # R(q_k) c
+    direction = _mat_t_vec(_transpose(c_np0), d)
+    return np.array([[x, y, z], [px, py, pz]]), np.array([w, pw]), c, direction
+
+
+def _transpose(m: tuple[float, ...]) -> tuple[float, ...]:
+    return (m[0], m[3], m[6], m[1], m[4], m[7], m[2], m[5], m[8])
 
 
 def _sample(
@@ -1010,10 +1007,11 @@ def _sample(
             "analytic", t_s, problem, {"intervals": float(len(intervals))}, tuple(intervals)
         )
     consts = []
+    c_np0_plain = tuple(c_np0.ravel().tolist())
     for k in busy:
         axis = intervals[k].axis
         c = (float(axis[0]), float(axis[1]), float(axis[2]))
-        consts.append(_interval_constants(quats[k], c, c_np0))
+        consts.append(_interval_constants(quats[k], c, c_np0_plain))
     lows = [int(bounds[k]) for k in busy]
     highs = [int(ends[k]) for k in busy]
     liouville = all(laws[k].elliptic is None for k in busy)
@@ -1075,18 +1073,18 @@ def _sample(
         w = half  # reused: the scalar parts of the quaternions
         at = 0
         for i, n in zip(range(first, last + 1), counts, strict=True):
-            q_k, p_k = consts[i][0], consts[i][1]
+            vectors, scalars = consts[i][0], consts[i][1]
             span = slice(at, at + n)
             hs = scratch[span, :2]
-            np.dot(hs, np.stack([q_k[1:], p_k[1:]]), out=phi[span])
-            np.dot(hs, np.array([q_k[0], p_k[0]]), out=w[span])
-            _scale_into(out.omega_p[block_lo + at : block_lo + at + n], nu[span], consts[i][3])
+            np.dot(hs, vectors, out=phi[span])
+            np.dot(hs, scalars, out=w[span])
+            _scale_into(out.omega_p[block_lo + at : block_lo + at + n], nu[span], consts[i][2])
             at += n
         _rotvec_in_place(w, phi)
         at = 0
         for i, n in zip(range(first, last + 1), counts, strict=True):
             span = slice(at, at + n)
-            _scale_into(scratch[span], nu[span], consts[i][4])
+            _scale_into(scratch[span], nu[span], consts[i][3])
             at += n
         if first == last:
             theta += a0[first]
