@@ -43,7 +43,7 @@ from core.liouville import (
     liouville_singularity,
 )
 from core.model import OutputSeries, Problem, rotate_by_transpose
-from core.polynomial import PlainPolynomial
+from core.polynomial import PlainPolynomial, PlainSeries
 from core.quaternion import cross, quat_apply, quat_mul
 from core.types import DriftSolution, Interval, Representation
 
@@ -162,10 +162,10 @@ def _dcm(q: FloatArray) -> FloatArray:
 class _Model:
     """What every interval of one run shares, in plain floats."""
 
-    def __init__(self, problem: Problem) -> None:
+    def __init__(self, problem: Problem, series: PlainSeries | None = None) -> None:
         self.problem = problem
         self.poly: PlainPolynomial = problem.polynomial.plain()
-        self.series = self.poly.series_state(3)
+        self.series = series if series is not None else self.poly.acquire_series()
         self.rate = float(problem.rate_rad_s)
         self.static = problem.history.kind == "static"
         # Static: b(t) = v0 + cos(rate t) v1 + sin(rate t) v2 in initial platform axes, and
@@ -831,7 +831,7 @@ def solve_analytic(
         # On a step history the interval cannot cross a jump: hold the value it starts with,
         # so that the check at its end (the jump) sees the left limit.
         local = replace(problem, history=problem.history.frozen_at(t_k)) if stepped else problem
-        model = _Model(local) if stepped else shared
+        model = _Model(local, shared.series) if stepped else shared
         e = _dcm_plain(q_k)
         u = model.frame(e)
         parts = None if model.static else local.parts(np.array(e).reshape(3, 3))
@@ -930,6 +930,7 @@ def solve_analytic(
         angle_k += theta
         t_k = t_end
 
+    shared.poly.release_series(shared.series)
     sol = _sample(problem, t_s, intervals, laws, quats, angles0)
     sol.stats["intervals_below_tolerance_not_met"] = float(forced)
     sol.stats["checks"] = float(budget.used)

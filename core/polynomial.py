@@ -127,7 +127,7 @@ class PlainPolynomial:
     vector and a 3x3 matrix; only the terms of total order >= 2 go through the power tables.
     """
 
-    __slots__ = ("terms", "k0", "k1", "max_x", "max_y", "max_z")
+    __slots__ = ("terms", "k0", "k1", "max_x", "max_y", "max_z", "_spare")
 
     def __init__(self, powers: NDArray[np.int64], coefficients: FloatArray) -> None:
         k0 = [0.0, 0.0, 0.0]
@@ -146,6 +146,7 @@ class PlainPolynomial:
                 self.terms.append((int(a), int(b), int(c), float(kx), float(ky), float(kz)))
         self.k0 = (k0[0], k0[1], k0[2])
         self.k1 = tuple(k1)
+        self._spare: list[PlainSeries] = []  # order-3 workspaces, reused across runs
         self.max_x = max((t[0] for t in self.terms), default=0)
         self.max_y = max((t[1] for t in self.terms), default=0)
         self.max_z = max((t[2] for t in self.terms), default=0)
@@ -181,6 +182,19 @@ class PlainPolynomial:
         """
         state = self.series_state(len(fx) - 1)
         return [list(state.push(x, y, z)) for x, y, z in zip(fx, fy, fz, strict=True)]
+
+    def acquire_series(self) -> PlainSeries:
+        """An order-3 workspace, reused if one was released (``list.pop`` and ``append`` are
+        atomic, so two threads never get the same one); give it back with
+        :meth:`release_series`."""
+        try:
+            return self._spare.pop()
+        except IndexError:
+            return PlainSeries(self, 3)
+
+    def release_series(self, series: PlainSeries) -> None:
+        if len(self._spare) < 4:
+            self._spare.append(series)
 
     def series_state(self, order: int = 3) -> PlainSeries:
         """An empty Taylor-mode evaluation to ``order``, fed one coefficient of ``f`` at a

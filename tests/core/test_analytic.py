@@ -490,3 +490,20 @@ def test_linear_history_kinks_are_checked() -> None:
     assert np.max(np.abs(sol.omega_platform_rad_s - ref.omega_platform_rad_s)) <= (
         1.2e-2 * ref.nu_rad_s.max()
     )
+
+
+def test_concurrent_runs_share_no_workspace() -> None:
+    """The plain-float jet workspace is reused across runs: runs in threads at once on one
+    compiled problem give the same answers as one run alone."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from core.analytic import solve_analytic
+
+    problem = compile_model(seed_scenario())
+    t = np.linspace(0.0, 1e4, 201)
+    alone = solve_analytic(problem, t, tolerance=3e-3)
+    with ThreadPoolExecutor(4) as pool:
+        runs = list(pool.map(lambda _: solve_analytic(problem, t, tolerance=3e-3), range(8)))
+    for sol in runs:
+        np.testing.assert_array_equal(sol.omega_platform_rad_s, alone.omega_platform_rad_s)
+        assert [iv.t_end_s for iv in sol.intervals] == [iv.t_end_s for iv in alone.intervals]
