@@ -86,7 +86,8 @@ BIAS_AND_A_TRACE_OF_G = ([[0, 0, 0], [1, 0, 0]], [[9e-4, 0.0, 0.0], [1e-12, 0.0,
 WORST_CASES: dict[str, dict[str, Any]] = {
     # Issue 7 defect 1: 2.9e9 checks were materialized (OOM after 74 s at 23.6 GB).
     "bias, tol 1e-6, 1e7 s": {"drift": BIAS, "tolerance": 1e-6, "t_s": [0.0, 1e7]},
-    # The same with a g-sensitivity so small that the interval never ends: every check runs.
+    # The same with a g-sensitivity so small that the miss never nears the tolerance (the
+    # scanning checks of the pre-lean code would all have run: 2.9e9 of them).
     "bias + 1e-12 fX, tol 1e-6, 1e7 s": {
         "drift": BIAS_AND_A_TRACE_OF_G,
         "tolerance": 1e-6,
