@@ -147,6 +147,8 @@ async def submit_job(request: Request, jobs: JobsDep) -> Response:
     responses={
         200: {"model": Job, "description": "The job document."},
         404: _problem("No such job (or it expired)."),
+        422: _problem("Invalid parameters."),
+        503: _problem("The job store (Redis) is not answering (Retry-After)."),
     },
 )
 async def get_job(
@@ -179,6 +181,8 @@ async def get_job(
     responses={
         200: {"model": Job, "description": "The job, cancelled (or already finished)."},
         404: _problem("No such job."),
+        422: _problem("Invalid parameters."),
+        503: _problem("The job store (Redis) is not answering (Retry-After)."),
     },
 )
 async def cancel_job(jobs: JobsDep, id: JobId) -> Response:
@@ -203,6 +207,8 @@ async def cancel_job(jobs: JobsDep, id: JobId) -> Response:
             "content": {"text/event-stream": {"schema": {"type": "string"}}},
         },
         404: _problem("No such job."),
+        422: _problem("Invalid parameters."),
+        503: _problem("The job store (Redis) is not answering (Retry-After)."),
     },
 )
 async def job_events(jobs: JobsDep, id: JobId) -> Response:
@@ -253,6 +259,8 @@ async def job_events(jobs: JobsDep, id: JobId) -> Response:
             },
         },
         404: _problem("No such job, or its result is no longer held."),
+        422: _problem("Invalid parameters."),
+        503: _problem("The job store (Redis) is not answering (Retry-After)."),
         409: _problem("The job has not succeeded (yet): see its status."),
     },
 )
