@@ -30,8 +30,9 @@ __all__ = [
     "GRID_END_RTOL",
 ]
 
-MAX_SPECIFIC_FORCE_M_S2 = 1.0e4
-"""Largest specific-force component of a history, m/s^2 (1000 g: beyond any bench)."""
+MAX_SPECIFIC_FORCE_M_S2 = core.history.MAX_SPECIFIC_FORCE_M_S2
+"""Largest specific-force component of a history, m/s^2 (1000 g: beyond any bench); the core's
+bound, which it also applies to the cubic interpolant between samples."""
 MAX_HISTORY_TIME_S = 1.0e9
 GRID_END_RTOL = 1e-9
 

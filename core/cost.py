@@ -38,21 +38,23 @@ __all__ = ["WorkEstimate", "estimate_work", "choose_method", "AUTO_MAX_INTERVALS
 
 FloatArray = NDArray[np.float64]
 
-# Seconds per unit of work (measured by bench/methods.py on a 2-core lab machine, rounded up).
-_ANALYTIC_S_PER_INTERVAL = 4.0e-4
-_ANALYTIC_S_PER_CHECK = 2.0e-6
-_PICARD_S_PER_NODE_SWEEP = 1.5e-6
+# Seconds per unit of work, measured on a 2-core lab machine (bench/methods.py, bench/analytic.py,
+# bench/picard.py print the figures they come from) and rounded up.
+_FIXED_S = 1.0e-3  # compiling the model, the first jets or sweep: any method
+_ANALYTIC_S_PER_INTERVAL = 3.5e-5  # jets, the predicted end and its confirming check
+_ANALYTIC_S_PER_KNOT_CHECK = 5.0e-6  # every knot of a linear history inside an interval
+_PICARD_S_PER_NODE_SWEEP = 3.0e-7
 _PICARD_SWEEPS = 6
-_PICARD_S_PER_WINDOW = 2.0e-6
-_S_PER_OUTPUT_POINT = 1.5e-6  # sampling and encoding one output time, any method
-_NUMERICAL_S_PER_STEP = 2.5e-4  # one DOP853 step: 12 right-hand sides of python-level numpy
-_NUMERICAL_STEPS_PER_RAD = 8.0
-_NUMERICAL_S_PER_SEGMENT = 3.0e-3  # a restart: solver set-up and the first steps
+_PICARD_NODES_PER_WINDOW = 8
+_PICARD_TURN_PER_WINDOW_RAD = 0.5  # gravity (Earth rate, the load) turn a window resolves
+_S_PER_OUTPUT_POINT = 1.0e-6  # sampling and encoding one output time, any method
+_NUMERICAL_S_PER_STEP = 5.0e-4  # one DOP853 step: 12 right-hand sides of python-level numpy
+_NUMERICAL_MIN_STEPS = 8.0
+_NUMERICAL_STEPS_PER_RAD = 6.0
+_NUMERICAL_S_PER_SEGMENT = 1.0e-3  # a restart at a break: solver set-up and its first steps
 
 _AXIS_SAMPLES = 20_000  # at most this many times to measure the axis turn on
 _ANALYTIC_TURN_PER_TOLERANCE = 0.9  # measured: an interval lasts ~0.9 tolerance of axis turn
-_PICARD_NODES_PER_WINDOW = 12
-_PICARD_TURN_PER_WINDOW_RAD = 0.5  # gravity (Earth rate, the load) turn a window resolves
 
 AUTO_MAX_INTERVALS = 64
 """``auto`` never takes the analytic method where it would need more intervals than this: past
@@ -152,24 +154,27 @@ def _costs(
     turn, nu_max = _axis_turn(model, _sample_times(model, t_end))
     jumps, kinks = _breaks(model, t_end)
     intervals = max(1.0, turn / (_ANALYTIC_TURN_PER_TOLERANCE * max(tolerance, 1e-6))) + jumps
-    checks = intervals * 40.0 + kinks
     analytic = (
-        intervals * _ANALYTIC_S_PER_INTERVAL + checks * _ANALYTIC_S_PER_CHECK
-    ) + n_out * _S_PER_OUTPUT_POINT
+        _FIXED_S
+        + intervals * _ANALYTIC_S_PER_INTERVAL
+        + kinks * _ANALYTIC_S_PER_KNOT_CHECK
+        + n_out * _S_PER_OUTPUT_POINT
+    )
     # Gravity turn in platform axes: the Earth's, and the load's (measured on the samples).
     gravity_turn = abs(model.earth_rate_rad_s) * t_end + turn
     drift_turn = nu_max * t_end
-    windows = 1.0 + jumps + kinks + (gravity_turn + 10.0 * drift_turn) / _PICARD_TURN_PER_WINDOW_RAD
+    windows = max(
+        1.0 + jumps + kinks, (gravity_turn + 10.0 * drift_turn) / _PICARD_TURN_PER_WINDOW_RAD
+    )
     nodes = windows * _PICARD_NODES_PER_WINDOW
     picard = (
-        nodes * _PICARD_SWEEPS * _PICARD_S_PER_NODE_SWEEP
-        + windows * _PICARD_S_PER_WINDOW
-        + n_out * _S_PER_OUTPUT_POINT
+        _FIXED_S + nodes * _PICARD_SWEEPS * _PICARD_S_PER_NODE_SWEEP + n_out * _S_PER_OUTPUT_POINT
     )
-    steps = 12.0 + _NUMERICAL_STEPS_PER_RAD * (gravity_turn + drift_turn)
+    steps = _NUMERICAL_MIN_STEPS + _NUMERICAL_STEPS_PER_RAD * (gravity_turn + drift_turn)
     numerical = (
-        steps * _NUMERICAL_S_PER_STEP
-        + (jumps + kinks + 1.0) * _NUMERICAL_S_PER_SEGMENT
+        _FIXED_S
+        + steps * _NUMERICAL_S_PER_STEP
+        + (jumps + kinks) * _NUMERICAL_S_PER_SEGMENT
         + n_out * _S_PER_OUTPUT_POINT
     )
     costs = {"analytic": analytic, "picard": picard, "numerical": numerical}
