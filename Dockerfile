@@ -24,6 +24,8 @@ COPY app ./app
 RUN pip install --no-cache-dir --no-deps .
 
 USER 10001:10001
+# matplotlib builds its font cache on first import (seconds): at build time, not on the first plot.
+RUN python -c "import matplotlib; matplotlib.use('Agg'); import matplotlib.pyplot"
 EXPOSE 8000
 HEALTHCHECK --interval=30s --timeout=5s --start-period=20s --retries=3 \
     CMD ["python", "-c", "import os, urllib.request; urllib.request.urlopen('http://127.0.0.1:%s/healthz' % os.environ.get('GYRODRIFT_PORT', '8000'), timeout=3)"]
