@@ -22,11 +22,10 @@ import uvicorn
 
 from app.logs import logging_config
 from app.protocol import ConnectionLimits, GuardedHttpToolsProtocol
-from app.settings import Settings
+from app.settings import MULTIPROC_ENV, Settings
 
-# Read by prometheus_client when it is first imported, in each worker: so set before they start
-# (and this process imports nothing that imports it).
-MULTIPROC_ENV = "PROMETHEUS_MULTIPROC_DIR"
+# MULTIPROC_ENV is read by prometheus_client when it is first imported, in each worker: so it is
+# set before they start (and this process imports nothing that imports it).
 
 
 def _stopped(signum: int, frame: FrameType | None) -> None:

@@ -22,6 +22,8 @@ from prometheus_client import (
     multiprocess,
 )
 
+from app.settings import MULTIPROC_ENV
+
 __all__ = [
     "CONTENT_TYPE_LATEST",
     "HTTP_REQUESTS",
@@ -42,8 +44,6 @@ __all__ = [
     "exposition",
     "mark_process_dead",
 ]
-
-MULTIPROC_ENV = "PROMETHEUS_MULTIPROC_DIR"
 
 HTTP_REQUESTS = Counter(
     "gyrodrift_http_requests",

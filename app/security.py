@@ -18,7 +18,7 @@ from starlette.requests import Request
 
 from app.errors import ProblemException
 
-__all__ = ["ApiKeys", "require_api_key", "SECURITY_SCHEMES", "Area"]
+__all__ = ["ApiKeys", "require_api_key", "Area"]
 
 Area = Literal["v1", "health", "metrics"]
 
@@ -33,7 +33,6 @@ _bearer = HTTPBearer(
     description="The same API key, as a bearer token.",
     auto_error=False,
 )
-SECURITY_SCHEMES = ("ApiKey", "Bearer")
 
 
 class ApiKeys:

@@ -10,7 +10,10 @@ from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
 
 from api_schemas import Limits
 
-__all__ = ["Settings"]
+__all__ = ["Settings", "MULTIPROC_ENV"]
+
+MULTIPROC_ENV = "PROMETHEUS_MULTIPROC_DIR"
+"""Where prometheus_client keeps the samples of several workers (read when it is first imported)."""
 
 MiB = 1024 * 1024
 

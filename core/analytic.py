@@ -32,9 +32,16 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass, replace
 
 import numpy as np
-from numpy.typing import NDArray
 
+from core.arrays import FloatArray
 from core.errors import InputError, WorkLimitError
+from core.frames import (
+    cross,
+    quat_apply,
+    quat_dcm_plain,
+    quat_mul,
+    quat_rotvec_in_place,
+)
 from core.liouville import (
     liouville_branch_scalar,
     liouville_nu_theta,
@@ -44,12 +51,10 @@ from core.liouville import (
 )
 from core.model import OutputSeries, Problem, rotate_by_transpose
 from core.polynomial import PlainPolynomial, PlainSeries
-from core.quaternion import cross, quat_apply, quat_mul
 from core.types import DriftSolution, Interval, Representation
 
 __all__ = ["solve_analytic", "MAX_INTERVALS", "MAX_CHECKS_EVALUATED"]
 
-FloatArray = NDArray[np.float64]
 Vec = tuple[float, float, float]
 
 _REFINE_POINTS = 16  # scanning mode: sub-points per refinement pass of an interval end
@@ -135,23 +140,6 @@ def _mat_skew(m: tuple[float, ...], w: Vec) -> tuple[float, ...]:
         r = (m[i], m[i + 1], m[i + 2])
         out.extend(_cross(r, w))
     return tuple(out)
-
-
-def _skew(w: Vec) -> tuple[float, ...]:
-    return (0.0, -w[2], w[1], w[2], 0.0, -w[0], -w[1], w[0], 0.0)
-
-
-def _dcm_plain(q: tuple[float, float, float, float]) -> tuple[float, ...]:
-    w, x, y, z = q
-    return (
-        1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y),
-        2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x),
-        2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y),
-    )  # fmt: skip
-
-
-def _dcm(q: FloatArray) -> FloatArray:
-    return np.array(_dcm_plain((float(q[0]), float(q[1]), float(q[2]), float(q[3])))).reshape(3, 3)
 
 
 # --------------------------------------------------------------------------------------------
@@ -832,7 +820,7 @@ def solve_analytic(
         # so that the check at its end (the jump) sees the left limit.
         local = replace(problem, history=problem.history.frozen_at(t_k)) if stepped else problem
         model = _Model(local, shared.series) if stepped else shared
-        e = _dcm_plain(q_k)
+        e = quat_dcm_plain(q_k)
         u = model.frame(e)
         parts = None if model.static else local.parts(np.array(e).reshape(3, 3))
         if model.static:  # plain floats: an overflow is an inf, not a warning
@@ -969,7 +957,7 @@ def _interval_constants(
     cx, cy, cz = c
     pw, px = -(x * cx + y * cy + z * cz), w * cx + y * cz - z * cy
     py, pz = w * cy + z * cx - x * cz, w * cz + x * cy - y * cx
-    e = _dcm_plain(q_k)
+    e = quat_dcm_plain(q_k)
     d = _mat_t_vec(_transpose(e), c)  # R(q_k) c
     direction = _mat_t_vec(_transpose(c_np0), d)
     return np.array([[x, y, z], [px, py, pz]]), np.array([w, pw]), c, direction
@@ -1081,7 +1069,7 @@ def _sample(
             np.dot(hs, scalars, out=w[span])
             _scale_into(out.omega_p[block_lo + at : block_lo + at + n], nu[span], consts[i][2])
             at += n
-        _rotvec_in_place(w, phi)
+        quat_rotvec_in_place(w, phi)
         at = 0
         for i, n in zip(range(first, last + 1), counts, strict=True):
             span = slice(at, at + n)
@@ -1094,28 +1082,6 @@ def _sample(
     return out.solution(
         "analytic", t_s, problem, {"intervals": float(len(intervals))}, tuple(intervals)
     )
-
-
-def _rotvec_in_place(w: FloatArray, v: FloatArray) -> None:
-    """Turn the vector parts ``v`` (n, 3) of quaternions ``(w, v)`` into rotation vectors, angle
-    in [0, pi] (as :func:`core.quaternion.quat_rotvec`); ``w`` is overwritten."""
-    x, y, z = v[:, 0], v[:, 1], v[:, 2]
-    s = x * x
-    s += y * y
-    s += z * z
-    np.sqrt(s, out=s)
-    sign = np.copysign(1.0, w)
-    aw = np.abs(w, out=w)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        small = s <= 1e-8
-        scale = np.arctan2(s, aw)
-        scale *= 2.0
-        scale /= s
-        if np.any(small):
-            ratio = s[small] / aw[small]
-            scale[small] = 2.0 / aw[small] * (1.0 - ratio * ratio / 3.0)
-    scale *= sign
-    v *= scale[:, None]
 
 
 def _sample_across(
@@ -1171,7 +1137,7 @@ def _sample_across(
         phi += tmp
         w = q_start[idx, 0] * ch
         w += p_start[idx, 0] * sh
-        _rotvec_in_place(w, phi)
+        quat_rotvec_in_place(w, phi)
         omega_p, omega_i = out.omega_p[part], out.omega_i[part]
         np.take(axes, idx, axis=0, out=omega_p)
         omega_p *= nu[:, None]  # (the gathered rows are in place already)

@@ -27,16 +27,15 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 
+from core.arrays import FloatArray
 from core.earth import earth_rate_ned, normal_gravity
+from core.frames import cross
 from core.polynomial import compile_polynomial
-from core.quaternion import cross
 from core.types import Method, PlatformModel, SolverName
 
 __all__ = ["WorkEstimate", "estimate_work", "choose_method", "AUTO_MAX_INTERVALS"]
 
-FloatArray = NDArray[np.float64]
 
 # Seconds per unit of work, measured on a 2-core lab machine (bench/methods.py, bench/analytic.py,
 # bench/picard.py print the figures they come from) and rounded up.

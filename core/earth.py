@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import numpy as np
-from numpy.typing import NDArray
+
+from core.arrays import FloatArray
 
 __all__ = ["EARTH_RATE_RAD_S", "STANDARD_GRAVITY_M_S2", "normal_gravity", "earth_rate_ned"]
 
@@ -44,6 +45,6 @@ def normal_gravity(latitude_rad: float, height_m: float = 0.0) -> float:
     return float(gamma0 * correction)
 
 
-def earth_rate_ned(latitude_rad: float, earth_rate_rad_s: float) -> NDArray[np.float64]:
+def earth_rate_ned(latitude_rad: float, earth_rate_rad_s: float) -> FloatArray:
     """Earth rate in the site's NED frame, ``Omega (cos phi, 0, -sin phi)``, shape (3,), rad/s."""
     return earth_rate_rad_s * np.array([np.cos(latitude_rad), 0.0, -np.sin(latitude_rad)])

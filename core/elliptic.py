@@ -73,11 +73,11 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.special import ellipk, ellipkm1, elliprd, elliprf
 
+from core.arrays import FloatArray
 from core.errors import InputError
 
 __all__ = ["EllipticSolution", "identify_coefficients", "solve_elliptic"]
 
-FloatArray = NDArray[np.float64]
 Kind = Literal[
     "bounded-sn2",
     "bounded-cn2",

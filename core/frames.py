@@ -1,16 +1,22 @@
-"""Attitude conversions. Direction cosine matrices ``C_ab`` map ``b`` coordinates to ``a``.
+"""Rotations: direction cosine matrices, quaternions, rotation vectors and skew matrices.
 
-Quaternions are Hamilton, scalar first ``[w, x, y, z]``; the quaternion of ``C_ab`` rotates
-``b`` vectors into ``a`` (the same convention as ``scipy.spatial.transform.Rotation``, which is
-used for the numerically delicate matrix <-> rotation-vector conversions).
+The one home of the core's attitude algebra. Direction cosine matrices ``C_ab`` map ``b``
+coordinates to ``a``. Quaternions are Hamilton, scalar first ``[w, x, y, z]``; the quaternion of
+``C_ab`` rotates ``b`` vectors into ``a`` (the same convention as
+``scipy.spatial.transform.Rotation``, which is used for the numerically delicate matrix <->
+rotation-vector conversions). The vectorized quaternion helpers (``quat_*``) work on arrays of
+quaternions, for the drift rotation ``E``; the ``*_plain`` helpers work on plain Python floats,
+for the per-interval loop of the analytic method where a numpy call costs more than its
+arithmetic.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 from scipy.spatial.transform import Rotation
 
+from core.arrays import FloatArray
 from core.errors import InputError
 
 __all__ = [
@@ -18,9 +24,18 @@ __all__ = [
     "dcm_from_quaternion",
     "quaternion_from_dcm",
     "rotvec_from_dcm",
+    "skew",
+    "cross",
+    "quat_apply",
+    "quat_apply_conj",
+    "quat_mul",
+    "quat_rotvec",
+    "quat_rotvec_in_place",
+    "quat_from_axis_angle",
+    "quat_from_rotvec",
+    "quat_dcm",
+    "quat_dcm_plain",
 ]
-
-FloatArray = NDArray[np.float64]
 
 
 def dcm_from_ypr(yaw_rad: float, pitch_rad: float, roll_rad: float) -> FloatArray:
@@ -53,8 +68,7 @@ def dcm_from_quaternion(q_wxyz: ArrayLike, *, norm_tolerance: float = 1e-6) -> F
     n = float(np.linalg.norm(q))
     if abs(n - 1.0) > norm_tolerance:
         raise InputError("quaternion", f"norm is {n:.9g}, expected 1 within {norm_tolerance:g}")
-    w, x, y, z = q / n
-    return np.array(Rotation.from_quat([x, y, z, w]).as_matrix())
+    return quat_dcm(q / n)
 
 
 def quaternion_from_dcm(dcm: ArrayLike) -> FloatArray:
@@ -68,3 +82,119 @@ def rotvec_from_dcm(dcm: ArrayLike) -> FloatArray:
     m = np.asarray(dcm, dtype=float)
     out = Rotation.from_matrix(m.reshape(-1, 3, 3)).as_rotvec()
     return np.asarray(out).reshape(m.shape[:-2] + (3,))
+
+
+def cross(a: FloatArray, b: FloatArray) -> FloatArray:
+    """Cross product over the last axis of (..., 3) arrays.
+
+    Written out because ``np.cross`` spends most of its time on axis bookkeeping for the
+    small arrays of the interval loop.
+    """
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+
+
+def quat_apply(q: FloatArray, v: FloatArray) -> FloatArray:
+    """``R(q) v`` for unit quaternions (n, 4) or (1, 4) and vectors (n, 3)."""
+    w = q[:, :1]
+    u = q[:, 1:]
+    t = 2.0 * cross(u, v)
+    return np.asarray(v + w * t + cross(u, t))
+
+
+def quat_apply_conj(q: FloatArray, v: FloatArray) -> FloatArray:
+    """``R(q)^T v`` for unit quaternions (n, 4) or (1, 4) and vectors (n, 3)."""
+    w = q[:, :1]
+    u = -q[:, 1:]
+    t = 2.0 * cross(u, v)
+    return np.asarray(v + w * t + cross(u, t))
+
+
+def quat_mul(p: FloatArray, q: FloatArray) -> FloatArray:
+    """Hamilton product ``p q`` (broadcast over leading axes), shape (..., 4)."""
+    pw, pv = p[..., :1], p[..., 1:]
+    qw, qv = q[..., :1], q[..., 1:]
+    w = pw * qw - np.sum(pv * qv, axis=-1, keepdims=True)
+    v = pw * qv + qw * pv + cross(pv, qv)
+    return np.concatenate([w, v], axis=-1)
+
+
+def quat_from_axis_angle(axis: FloatArray, angle: FloatArray) -> FloatArray:
+    """Quaternions of rotations by ``angle`` (n,) about unit ``axis`` (n, 3) or (3,)."""
+    h = 0.5 * np.asarray(angle)
+    return np.concatenate([np.cos(h)[:, None], np.sin(h)[:, None] * axis], axis=-1)
+
+
+def quat_rotvec(q: FloatArray) -> FloatArray:
+    """Rotation vectors (n, 3) of unit quaternions (n, 4), angle in [0, pi].
+
+    ``2 atan2(|u|, w) u / |u|`` keeps full relative precision for tiny angles, where the
+    series ``2 u / w`` is used to avoid 0/0.
+    """
+    q = np.where(q[:, :1] < 0.0, -q, q)
+    u = q[:, 1:]
+    s = np.linalg.norm(u, axis=1)
+    w = q[:, 0]
+    with np.errstate(invalid="ignore", divide="ignore"):
+        scale = np.where(s > 1e-8, 2.0 * np.arctan2(s, w) / s, 2.0 / w * (1.0 - (s / w) ** 2 / 3.0))
+    return np.asarray(u * scale[:, None])
+
+
+def quat_rotvec_in_place(w: FloatArray, v: FloatArray) -> None:
+    """Turn the vector parts ``v`` (n, 3) of quaternions ``(w, v)`` into rotation vectors, angle
+    in [0, pi] (as :func:`quat_rotvec`, without temporaries); ``w`` is overwritten."""
+    x, y, z = v[:, 0], v[:, 1], v[:, 2]
+    s = x * x
+    s += y * y
+    s += z * z
+    np.sqrt(s, out=s)
+    sign = np.copysign(1.0, w)
+    aw = np.abs(w, out=w)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        small = s <= 1e-8
+        scale = np.arctan2(s, aw)
+        scale *= 2.0
+        scale /= s
+        if np.any(small):
+            ratio = s[small] / aw[small]
+            scale[small] = 2.0 / aw[small] * (1.0 - ratio * ratio / 3.0)
+    scale *= sign
+    v *= scale[:, None]
+
+
+def quat_from_rotvec(phi: FloatArray) -> FloatArray:
+    """Unit quaternions (n, 4) of rotation vectors (n, 3), full relative precision."""
+    th = np.sqrt(np.einsum("ij,ij->i", phi, phi))
+    half = 0.5 * np.sinc(th / (2.0 * np.pi))  # sin(th/2)/th
+    return np.concatenate([np.cos(0.5 * th)[:, None], half[:, None] * phi], axis=1)
+
+
+def quat_dcm_plain(q: tuple[float, float, float, float]) -> tuple[float, ...]:
+    """Rotation matrix of a unit quaternion ``(w, x, y, z)`` in plain floats, row-major 9-tuple."""
+    w, x, y, z = q
+    return (
+        1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y),
+        2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x),
+        2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y),
+    )  # fmt: skip
+
+
+def quat_dcm(q: ArrayLike) -> FloatArray:
+    """Rotation matrix (3, 3) of one unit quaternion ``[w, x, y, z]``, shape (4,) or (1, 4)."""
+    w, x, y, z = (float(c) for c in np.asarray(q, dtype=float).reshape(4))
+    return np.array(quat_dcm_plain((w, x, y, z))).reshape(3, 3)
+
+
+def skew(v: ArrayLike) -> FloatArray:
+    """Cross-product matrices ``[v x]`` of vectors (..., 3), shape (..., 3, 3)."""
+    v = np.asarray(v, dtype=float)
+    z = np.zeros(v.shape[:-1])
+    return np.stack(
+        [
+            np.stack([z, -v[..., 2], v[..., 1]], -1),
+            np.stack([v[..., 2], z, -v[..., 0]], -1),
+            np.stack([-v[..., 1], v[..., 0], z], -1),
+        ],
+        -2,
+    )

@@ -5,9 +5,10 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 from scipy.interpolate import CubicSpline
 
+from core.arrays import FloatArray
 from core.errors import InputError
 from core.types import AccelerationHistory
 
@@ -21,7 +22,6 @@ __all__ = [
     "MIN_CUBIC_RELATIVE_SPACING",
 ]
 
-FloatArray = NDArray[np.float64]
 
 MAX_SPECIFIC_FORCE_M_S2 = 1.0e4
 """Largest specific-force component (m/s^2, about 1000 g) a history may reach anywhere: at its

@@ -56,7 +56,9 @@ import numpy as np
 from numpy.polynomial import chebyshev as cheb
 from numpy.typing import NDArray
 
+from core.arrays import BoolArray, FloatArray
 from core.errors import InputError, WorkLimitError
+from core.frames import skew
 from core.model import Problem, compile_model
 from core.picard import solve_picard
 from core.polynomial import compile_polynomial
@@ -84,8 +86,6 @@ __all__ = [
     "position_set",
 ]
 
-FloatArray = NDArray[np.float64]
-BoolArray = NDArray[np.bool_]
 Robust = Literal["huber", "3sigma"]
 
 RANK_RTOL = 1e-8
@@ -386,19 +386,6 @@ def _monomials(powers: NDArray[np.int64], f: FloatArray) -> tuple[FloatArray, Fl
     return mono, grad
 
 
-def _skew(v: FloatArray) -> FloatArray:
-    """[v x] of rows (..., 3) -> (..., 3, 3)."""
-    z = np.zeros(v.shape[:-1])
-    return np.stack(
-        [
-            np.stack([z, -v[..., 2], v[..., 1]], -1),
-            np.stack([v[..., 2], z, -v[..., 0]], -1),
-            np.stack([-v[..., 1], v[..., 0], z], -1),
-        ],
-        -2,
-    )
-
-
 def _rodrigues(phi: FloatArray) -> FloatArray:
     """Rotation matrices (N, 3, 3) of rotation vectors (N, 3)."""
     th2 = np.einsum("ij,ij->i", phi, phi)
@@ -407,7 +394,7 @@ def _rodrigues(phi: FloatArray) -> FloatArray:
     safe = np.where(small, 1.0, th)
     a = np.where(small, 1.0 - th2 / 6.0, np.sin(safe) / safe)
     b = np.where(small, 0.5 - th2 / 24.0, (1.0 - np.cos(safe)) / safe**2)
-    k = _skew(phi)
+    k = skew(phi)
     return np.asarray(np.eye(3) + a[:, None, None] * k + b[:, None, None] * (k @ k))
 
 
@@ -422,7 +409,7 @@ def _jr_inverse(phi: FloatArray) -> FloatArray:
         1.0 / 12.0 + th2 / 720.0,
         1.0 / safe**2 - (1.0 + np.cos(safe)) / (2.0 * safe * np.sin(safe)),
     )
-    k = _skew(phi)
+    k = skew(phi)
     return np.asarray(np.eye(3) + 0.5 * k + c[:, None, None] * (k @ k))
 
 
@@ -495,7 +482,7 @@ def _evaluate(
         return phi_read, jac
     omega = mono @ coefs  # (N, 3)
     g_mat = np.einsum("ki,nkl->nil", coefs, grad)  # dP/df
-    a_mat = g_mat @ _skew(f.reshape(-1, 3)) - _skew(omega)  # (N, 3, 3)
+    a_mat = g_mat @ skew(f.reshape(-1, 3)) - skew(omega)  # (N, 3, 3)
     a_mat = a_mat.reshape(w, n, 3, 3)
     m4 = m_mat.reshape(w, n, 3, p_count)
     scale = float(np.abs(y).max()) if y.size else 0.0

@@ -26,6 +26,8 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from core.arrays import FloatArray
+
 __all__ = [
     "liouville_s_S",
     "liouville_nu_theta",
@@ -36,7 +38,6 @@ __all__ = [
     "liouville_nu_theta_into",
 ]
 
-FloatArray = NDArray[np.float64]
 
 _SERIES_LIMIT = 0.1  # |q tau^2| below which C and S are summed as series
 # Taylor coefficients in x = q tau^2: C = sum x^n / (2n)!, S / tau = sum x^n / (2n+1)!;

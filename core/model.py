@@ -11,18 +11,18 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
+from core.arrays import FloatArray
 from core.earth import earth_rate_ned, normal_gravity
 from core.errors import InputError
+from core.frames import cross, skew
 from core.history import History, compile_history, static_history
 from core.polynomial import CompiledPolynomial, compile_polynomial, compose_jet
-from core.quaternion import cross
 from core.types import DriftSolution, Interval, PlatformModel
 
 __all__ = ["Problem", "compile_model", "rotate_by_transpose", "chunks", "OutputSeries"]
 
-FloatArray = NDArray[np.float64]
 
 CHUNK_POINTS = 8192
 """Output grids are sampled this many points at a time, so that a solver's working memory
@@ -72,10 +72,6 @@ def rotate_by_transpose(axis: FloatArray, angle: FloatArray, v: FloatArray) -> F
     cross_av = cross(np.broadcast_to(axis, v.shape), v)
     vers = 2.0 * np.sin(0.5 * a) ** 2  # 1 - cos a without cancellation
     return np.asarray(v * np.cos(a) - np.sin(a) * cross_av + vers * (v @ axis)[:, None] * axis)
-
-
-def _skew1(v: FloatArray) -> FloatArray:
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
 
 
 @dataclass(frozen=True)
@@ -169,7 +165,7 @@ class Problem:
             f[n] = sum((r[m].T @ bk[n - m] for m in range(1, n + 1)), bk[n])
             omega[: n + 1] = compose_jet(expansion, f[: n + 1])
             if n < order:
-                turn = sum((r[m] @ _skew1(omega[n - m]) for m in range(1, n + 1)), _skew1(omega[n]))
+                turn = sum((r[m] @ skew(omega[n - m]) for m in range(1, n + 1)), skew(omega[n]))
                 r.append(turn / (n + 1))
         return omega
 
@@ -202,7 +198,7 @@ def compile_model(model: PlatformModel) -> Problem:
     speed = float(np.linalg.norm(w_ned))
     w = w_ned / speed if speed > 0.0 else np.array([0.0, 0.0, 1.0])
     m0 = np.outer(w, w)
-    n_parts = np.stack([c.T @ m0, c.T @ (np.eye(3) - m0), c.T @ _skew1(w)])
+    n_parts = np.stack([c.T @ m0, c.T @ (np.eye(3) - m0), c.T @ skew(w)])
     return Problem(
         c_np0=c,
         w_ned=w_ned,

@@ -49,18 +49,24 @@ from functools import lru_cache
 
 import numpy as np
 from numpy.polynomial import chebyshev as cheb
-from numpy.typing import NDArray
 
+from core.arrays import FloatArray, IntArray
 from core.errors import InputError, WorkLimitError
+from core.frames import (
+    cross,
+    quat_apply,
+    quat_apply_conj,
+    quat_dcm,
+    quat_from_rotvec,
+    quat_mul,
+    quat_rotvec,
+)
 from core.model import OutputSeries, Problem, chunks
-from core.quaternion import cross, quat_apply, quat_apply_conj, quat_mul, quat_rotvec
 from core.reference import solve_reference
 from core.types import DriftSolution
 
 __all__ = ["solve_picard", "MAX_NODES", "GROUP_NODES"]
 
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 MAX_NODES = 12_000_000
 """Budget of nodes over the horizon (windows times nodes per window, restarts included): about
@@ -126,13 +132,6 @@ def _basis(n: int) -> _Basis:
     integrate = cheb.chebvander(x, n) @ int_coef
     integrate[0] = 0.0
     return _Basis(n, x, integrate, int_coef, vinv[-4:].copy())
-
-
-def _quat_from_rotvec(phi: FloatArray) -> FloatArray:
-    """Unit quaternions (n, 4) of rotation vectors (n, 3), full relative precision."""
-    th = np.sqrt(np.einsum("ij,ij->i", phi, phi))
-    half = 0.5 * np.sinc(th / (2.0 * np.pi))  # sin(th/2)/th
-    return np.concatenate([np.cos(0.5 * th)[:, None], half[:, None] * phi], axis=1)
 
 
 def _cross_rows(a: FloatArray, b: FloatArray) -> FloatArray:
@@ -305,11 +304,6 @@ def _plan(problem: Problem, t_end: float) -> _Plan:
     return _Plan(edges, n, rate_l, nu_max)
 
 
-def _dcm(q: FloatArray) -> FloatArray:
-    """Rotation matrix of a unit quaternion (1, 4)."""
-    return np.asarray(quat_apply(q, np.eye(3)).T)
-
-
 def _earth_turn(problem: Problem, a: FloatArray, t: FloatArray) -> tuple[FloatArray, FloatArray]:
     """``cos`` and ``sin`` of the Earth angle at the nodes ``t`` (w, n), flattened; by angle
     addition from each window start when the windows are short (series to 1e-20)."""
@@ -442,7 +436,7 @@ def _iterate(
     half = 0.5 * (bnd - a)
     t = a[:, None] + (basis.x[None, :] + 1.0) * half[:, None]
     t[:, 0], t[:, -1] = a, bnd
-    parts = problem.parts(_dcm(q))
+    parts = problem.parts(quat_dcm(q))
     bg = _force_at_nodes(problem, a, bnd, t, parts)
     phi = np.zeros_like(bg)
     half_row = half[None, :, None]
@@ -645,7 +639,7 @@ def _fill(
                     np.transpose(group.phi_coef[:, 0]), xs
                 )
                 ang[near] = ang_base + half[near] * _integral_from_start(group.ang_coef[0], xs)
-        qt = _quat_from_rotvec(phi)
+        qt = quat_from_rotvec(phi)
         if not identity:
             qt = quat_mul(q, qt)
         b = _force_at_times(problem, tt)
@@ -767,7 +761,7 @@ def solve_picard(problem: Problem, t_s: FloatArray, *, tol: float = 1e-12) -> Dr
         hi = t_s.size if last else int(np.searchsorted(t_s, edges[-1], side="left"))
         _fill(problem, t_s, out, lo, hi, group, q, ang_base, basis)
         lo = hi
-        q_end = _quat_from_rotvec(group.phi_end[None, :])
+        q_end = quat_from_rotvec(group.phi_end[None, :])
         identity = bool(q[0, 0] == 1.0 and not np.any(q[0, 1:]))
         q = q_end if identity else quat_mul(q, q_end)
         q /= np.linalg.norm(q)

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from core.arrays import FloatArray
 from core.errors import InputError
 from core.types import DriftPolynomial
 
@@ -24,8 +25,6 @@ __all__ = [
     "PlainPolynomial",
     "PlainSeries",
 ]
-
-FloatArray = NDArray[np.float64]
 
 
 @dataclass(frozen=True)

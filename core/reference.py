@@ -12,17 +12,15 @@ from __future__ import annotations
 from dataclasses import replace
 
 import numpy as np
-from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 
+from core.arrays import FloatArray
 from core.errors import GyrodriftError, WorkLimitError
+from core.frames import quat_apply, quat_apply_conj, quat_rotvec
 from core.model import OutputSeries, Problem, chunks
-from core.quaternion import quat_apply, quat_apply_conj, quat_rotvec
 from core.types import DriftSolution
 
 __all__ = ["solve_reference"]
-
-FloatArray = NDArray[np.float64]
 
 
 _SHORT_SEGMENT_S = 1e-3  # one DOP853 step of 1e-3 s errs by ~(1e-3 * max rate)^9: nothing

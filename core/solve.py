@@ -8,10 +8,11 @@ from collections.abc import Callable
 from typing import NamedTuple
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 from scipy.spatial.transform import Rotation
 
 from core.analytic import solve_analytic
+from core.arrays import FloatArray
 from core.cost import choose_method
 from core.errors import InputError
 from core.model import Problem, compile_model
@@ -29,8 +30,6 @@ __all__ = ["MODEL_VERSION", "METHODS", "predict", "compare", "relative_rotation_
 
 MODEL_VERSION = "gyrodrift-core/2"
 """Changes whenever a result for the same inputs may change; part of the HTTP cache key."""
-
-FloatArray = NDArray[np.float64]
 
 
 def _grid(t_s: ArrayLike) -> FloatArray:

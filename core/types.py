@@ -18,6 +18,9 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from core.arrays import FloatArray
+from core.earth import EARTH_RATE_RAD_S
+
 __all__ = [
     "Interpolation",
     "Representation",
@@ -32,7 +35,6 @@ __all__ = [
     "Comparison",
 ]
 
-FloatArray = NDArray[np.float64]
 Interpolation = Literal["linear", "cubic", "previous"]
 Representation = Literal["liouville", "elliptic", "auto"]
 Method = Literal["analytic", "numerical", "picard", "auto"]
@@ -119,7 +121,7 @@ class PlatformModel:
     drift: DriftPolynomial
     history: AccelerationHistory | None = None
     gravity_m_s2: float | None = None
-    earth_rate_rad_s: float = 7.292115e-5
+    earth_rate_rad_s: float = EARTH_RATE_RAD_S
 
 
 @dataclass(frozen=True)

@@ -341,14 +341,15 @@ def test_plain_float_jet_matches_the_numpy_jet(kind: str, order: int) -> None:
     Problem.omega_jet (generic recursion, multivariate expansion), at random attitudes."""
     from scipy.spatial.transform import Rotation
 
-    from core.analytic import _dcm_plain, _Model
+    from core.analytic import _Model
+    from core.frames import quat_dcm_plain
 
     problem = compile_model(_strong_drift_model(_histories()[kind]))
     model = _Model(problem)
     rng = np.random.default_rng(order)
     for q in Rotation.random(20, random_state=rng).as_quat(canonical=True):
         q_wxyz = (float(q[3]), float(q[0]), float(q[1]), float(q[2]))
-        e = _dcm_plain(q_wxyz)
+        e = quat_dcm_plain(q_wxyz)
         t = float(rng.uniform(0.0, 99.0))
         parts = problem.parts(np.array(e).reshape(3, 3))
         expected = problem.omega_jet(t, parts, order)
@@ -381,13 +382,13 @@ def _dense_miss(problem: core.model.Problem, sol: core.DriftSolution, per: int) 
     """Largest miss of the paper's check, at the propagated attitude, on ``per`` points inside
     every interval (the numpy grid check of core.analytic, independent of the point check)."""
     from core.analytic import _Check, _local_law
-    from core.quaternion import quat_from_axis_angle, quat_mul
+    from core.frames import quat_dcm, quat_from_axis_angle, quat_mul
 
     worst = 0.0
     q = np.array([1.0, 0.0, 0.0, 0.0])
     for iv in sol.intervals:
         if iv.t_end_s > iv.t_start_s:
-            e = core.analytic._dcm(q)
+            e = quat_dcm(q)
             law, axis = _local_law(problem, iv.t_start_s, problem.parts(e), "liouville")
             np.testing.assert_allclose(axis, iv.axis, rtol=0, atol=1e-12)
             t = np.linspace(iv.t_start_s, iv.t_end_s, per)[1:]
@@ -427,21 +428,20 @@ def test_the_miss_stays_within_the_tolerance_inside_every_interval(
     ends = [iv for iv in sol.intervals if iv.end_reason == "tolerance"]
     assert ends
     from core.analytic import _Check, _local_law
+    from core.frames import quat_dcm
 
     q = np.array([1.0, 0.0, 0.0, 0.0])
     for iv in sol.intervals[:3]:
-        e = core.analytic._dcm(q)
+        e = quat_dcm(q)
         law, axis = _local_law(problem, iv.t_start_s, problem.parts(e), "liouville")
         miss = _Check(problem, iv.t_start_s, problem.parts(e), axis, law).miss(
             np.array([iv.t_end_s])
         )[0]
         if iv.end_reason == "tolerance":
             assert (1 - _END_SLACK) * tolerance * 0.999 <= miss <= tolerance
-        q = core.quaternion.quat_mul(
+        q = core.frames.quat_mul(
             q,
-            core.quaternion.quat_from_axis_angle(iv.axis[None], np.array([iv.rotation_angle_rad]))[
-                0
-            ],
+            core.frames.quat_from_axis_angle(iv.axis[None], np.array([iv.rotation_angle_rad]))[0],
         )
 
 
