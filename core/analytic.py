@@ -34,6 +34,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from core.arrays import FloatArray
+from core.elliptic import EllipticSolution, identify_coefficients, solve_elliptic
 from core.errors import InputError, WorkLimitError
 from core.frames import (
     cross,
@@ -43,14 +44,14 @@ from core.frames import (
     quat_rotvec_in_place,
 )
 from core.liouville import (
+    LiouvilleLaw,
     liouville_branch_scalar,
     liouville_nu_theta,
     liouville_nu_theta_into,
-    liouville_nu_theta_scalar,
-    liouville_singularity,
 )
 from core.model import OutputSeries, Problem, rotate_by_transpose
 from core.polynomial import PlainPolynomial, PlainSeries
+from core.rate_law import RateLaw
 from core.types import DriftSolution, Interval, Representation
 
 __all__ = ["solve_analytic", "MAX_INTERVALS", "MAX_CHECKS_EVALUATED"]
@@ -81,30 +82,37 @@ _ELLIPTIC_AUTO_RATIO = 1e-3  # 'auto': eq. (7) where |p / nu| > this * (|r nu| +
 
 @dataclass(slots=True)
 class _Law:
-    """nu(tau) and theta(tau) on one interval."""
+    """``nu(tau)`` and ``theta(tau)`` on one interval.
 
-    nu0: float
-    alpha: float
-    c0: float
+    ``liouville`` is eq. (8) matched at the interval start (its constants fill the interval
+    table, and the sampling loops evaluate it vectorized across intervals); ``elliptic`` is
+    eq. (7) where the representation chose it, and then the law that is evaluated.
+    """
+
+    liouville: LiouvilleLaw
     turn_rate: float = 0.0  # |omega'_perp| / nu0 at the start, rad/s
-    elliptic: object | None = None
+    elliptic: EllipticSolution | None = None
+
+    @property
+    def rate_law(self) -> RateLaw:
+        return self.liouville if self.elliptic is None else self.elliptic
+
+    @property
+    def nu0(self) -> float:
+        return self.liouville.nu0
 
     def nu_theta(self, tau: FloatArray) -> tuple[FloatArray, FloatArray]:
-        if self.elliptic is not None:
-            return self.elliptic.nu_theta(tau)  # type: ignore[attr-defined,no-any-return]
-        return liouville_nu_theta(self.nu0, self.alpha, self.c0, tau)
+        return self.rate_law.nu_theta(tau)
 
     def nu_theta_at(self, tau: float) -> tuple[float, float]:
-        if self.elliptic is not None:
-            nu, theta = self.elliptic.nu_theta(np.array([tau]))  # type: ignore[attr-defined]
-            return float(nu[0]), float(theta[0])
-        return liouville_nu_theta_scalar(self.nu0, self.alpha, self.c0, tau)
+        if self.elliptic is None:
+            return self.liouville.nu_theta_at(tau)
+        nu, theta = self.elliptic.nu_theta(np.array([tau]))
+        return float(nu[0]), float(theta[0])
 
     @property
     def tau_singular(self) -> float:
-        if self.elliptic is not None:
-            return float(self.elliptic.tau_singular_s)  # type: ignore[attr-defined]
-        return liouville_singularity(self.nu0, self.alpha, self.c0)
+        return self.rate_law.tau_singular
 
 
 # --------------------------------------------------------------------------------------------
@@ -255,10 +263,8 @@ def _law_from_jet(
         return None
     if not all(math.isfinite(v) for v in (turn_rate, y1, c0, q)):
         return None
-    law = _Law(nu0, 0.5 * y1, c0, turn_rate=turn_rate)
+    law = _Law(LiouvilleLaw(nu0, 0.5 * y1, c0), turn_rate=turn_rate)
     if top == 3:
-        from core.elliptic import identify_coefficients, solve_elliptic
-
         d3 = 6.0 * _dot(c, jet[3])
         if not math.isfinite(d3):
             return None
@@ -288,7 +294,7 @@ def _law_and_axis(jet: list[Vec], t_k: float, representation: Representation) ->
     if not math.isfinite(nu0):
         raise InputError("drift", f"the drift rate overflows at t = {t_k:g} s (nu0 = {nu0:g})")
     if nu0 == 0.0:
-        return _Law(0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
+        return _Law(LiouvilleLaw(0.0, 0.0, 0.0)), (0.0, 0.0, 0.0)
     c = (w0[0] / nu0, w0[1] / nu0, w0[2] / nu0)
     if len(jet) == 3:
         # Eq. (8) from an order-2 jet, the default, written out (as _law_from_jet).
@@ -300,7 +306,7 @@ def _law_and_axis(jet: list[Vec], t_k: float, representation: Representation) ->
         y1 = d1 / nu0
         c0 = (d2 * nu0 - d1 * d1) / (nu0 * nu0 * nu0)
         if (turn_rate + abs(y1) + abs(c0) + abs(0.25 * y1 * y1 - 0.5 * c0 * nu0)) * 0.0 == 0.0:
-            return _Law(nu0, 0.5 * y1, c0, turn_rate=turn_rate), c
+            return _Law(LiouvilleLaw(nu0, 0.5 * y1, c0), turn_rate=turn_rate), c
     # Where a derivative overflows (a linear history's segment 1e-300 s long has a slope near
     # 1e304), drop the orders from it on: the law is then of lower order, and the checks at
     # the propagated attitude still end the interval where it misses.
@@ -882,15 +888,17 @@ def solve_analytic(
         if law.elliptic is not None:
             branch, c1, c2 = "elliptic", None, None
             ell = law.elliptic
-            elliptic = (float(ell.r), float(ell.h), float(ell.p))  # type: ignore[attr-defined]
+            elliptic = (float(ell.r), float(ell.h), float(ell.p))
         else:
-            branch, c1, c2 = liouville_branch_scalar(t_k, law.nu0, law.alpha, law.c0)
+            branch, c1, c2 = liouville_branch_scalar(
+                t_k, law.liouville.nu0, law.liouville.alpha, law.liouville.c0
+            )
         intervals.append(
             Interval(
                 t_start_s=t_k,
                 t_end_s=t_end,
                 branch=branch,
-                c0=law.c0,
+                c0=law.liouville.c0,
                 c1=c1,
                 c2=c2,
                 axis=np.array(c),
@@ -1005,8 +1013,8 @@ def _sample(
     highs = [int(ends[k]) for k in busy]
     liouville = all(laws[k].elliptic is None for k in busy)
     nu0 = [laws[k].nu0 for k in busy]
-    alpha = [laws[k].alpha for k in busy]
-    c0 = [laws[k].c0 for k in busy]
+    alpha = [laws[k].liouville.alpha for k in busy]
+    c0 = [laws[k].liouville.c0 for k in busy]
     t0 = [intervals[k].t_start_s for k in busy]
     a0 = [angles0[k] for k in busy]
     first = 0
@@ -1102,8 +1110,8 @@ def _sample_across(
     """
     axes = np.array([iv.axis for iv in intervals])
     nu0 = np.array([law.nu0 for law in laws])
-    alpha = np.array([law.alpha for law in laws])
-    c0 = np.array([law.c0 for law in laws])
+    alpha = np.array([law.liouville.alpha for law in laws])
+    c0 = np.array([law.liouville.c0 for law in laws])
     elliptic = np.array([law.elliptic is not None for law in laws])
     q_start = np.array(quats)
     # p_k = q_k (0, c_k) and the inertial direction C_np0 R(q_k) c_k, for every interval.

@@ -22,6 +22,7 @@ switches ``c0 -> 0`` or ``c1 -> 0``, and no special case is needed for them.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
@@ -29,6 +30,7 @@ from numpy.typing import NDArray
 from core.arrays import FloatArray
 
 __all__ = [
+    "LiouvilleLaw",
     "liouville_s_S",
     "liouville_nu_theta",
     "liouville_nu_theta_scalar",
@@ -346,3 +348,23 @@ def liouville_nu_theta_into(
     np.divide(nu0, x, out=nu_out)  # nu = nu0 / s^2
     s_sum *= nu0
     s_sum /= c_sum  # theta = nu0 S / s
+
+
+@dataclass(frozen=True, slots=True)
+class LiouvilleLaw:
+    """Eq. (8) through ``nu(0) = nu0``, ``alpha = y0' / 2``: a :class:`core.rate_law.RateLaw`."""
+
+    nu0: float
+    alpha: float
+    c0: float
+
+    def nu_theta(self, tau: FloatArray) -> tuple[FloatArray, FloatArray]:
+        return liouville_nu_theta(self.nu0, self.alpha, self.c0, tau)
+
+    def nu_theta_at(self, tau: float) -> tuple[float, float]:
+        """:meth:`nu_theta` at one offset, in plain floats."""
+        return liouville_nu_theta_scalar(self.nu0, self.alpha, self.c0, tau)
+
+    @property
+    def tau_singular(self) -> float:
+        return liouville_singularity(self.nu0, self.alpha, self.c0)
