@@ -195,6 +195,15 @@ async def cancel_job(jobs: JobsDep, id: JobId) -> Response:
         raise _not_found() from None
 
 
+@router.api_route("/{id}", methods=["POST", "PUT", "PATCH", "OPTIONS"], include_in_schema=False)
+async def job_other_methods(id: JobId) -> Response:
+    """405 naming both methods of the resource (Starlette's own 405 names only the first
+    route's)."""
+    raise ProblemException(
+        405, "Method Not Allowed", "Method Not Allowed", headers={"Allow": "GET, DELETE"}
+    )
+
+
 @router.get(
     "/{id}/events",
     operation_id="job_events",
@@ -300,6 +309,15 @@ def install_openapi(app: FastAPI) -> None:
             )
             for name, schema in top.get("$defs", {}).items():
                 schemas.setdefault(name, schema)
+            # request: by kind, one of these (validated by kind on submission)
+            kinds = ["PredictionRequest", "IdentificationRequest", "SweepRequest"]
+            schemas["JobRequest"]["properties"]["request"] = {
+                "description": "A PredictionRequest, an IdentificationRequest or a "
+                "SweepRequest, by kind.",
+                "anyOf": [
+                    {"$ref": f"#/components/schemas/{name}"} for name in kinds if name in schemas
+                ],
+            }
         return doc
 
     app.openapi = document  # type: ignore[method-assign]
