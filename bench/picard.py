@@ -26,7 +26,7 @@ import numpy as np
 
 import core
 from core.examples import seed_scenario
-from core.model import Problem, compile_model
+from core.model import CompiledModel, compile_model
 from core.picard import solve_picard
 from core.reference import solve_reference
 
@@ -125,7 +125,7 @@ def run_case(
     repeat: int,
     reference: bool = True,
 ) -> None:
-    problem: Problem = compile_model(model)
+    problem: CompiledModel = compile_model(model)
     sol, tp = timed(lambda: solve_picard(problem, t), repeat)
     st = sol.stats
     info = (

@@ -49,10 +49,10 @@ from core.liouville import (
     liouville_nu_theta,
     liouville_nu_theta_into,
 )
-from core.model import OutputSeries, Problem, rotate_by_transpose
+from core.model import CompiledModel, OutputSeries, rotate_by_transpose
 from core.polynomial import PlainPolynomial, PlainSeries
 from core.rate_law import RateLaw
-from core.types import DriftSolution, Interval, Representation
+from core.types import Branch, DriftSolution, EndReason, Interval, Representation
 
 __all__ = ["solve_analytic", "MAX_INTERVALS", "MAX_CHECKS_EVALUATED"]
 
@@ -158,7 +158,7 @@ def _mat_skew(m: tuple[float, ...], w: Vec) -> tuple[float, ...]:
 class _Model:
     """What every interval of one run shares, in plain floats."""
 
-    def __init__(self, problem: Problem, series: PlainSeries | None = None) -> None:
+    def __init__(self, problem: CompiledModel, series: PlainSeries | None = None) -> None:
         self.problem = problem
         self.poly: PlainPolynomial = problem.polynomial.plain()
         self.series = series if series is not None else self.poly.acquire_series()
@@ -167,7 +167,7 @@ class _Model:
         # Static: b(t) = v0 + cos(rate t) v1 + sin(rate t) v2 in initial platform axes, and
         # e_k^T b(t) from the same three vectors turned by e_k^T.
         acc = problem.history.values[0] if self.static else np.zeros(3)
-        v = problem.n_parts @ acc
+        v = problem.earth_parts @ acc
         self.v: tuple[Vec, Vec, Vec] = tuple(  # type: ignore[assignment]
             (float(r[0]), float(r[1]), float(r[2])) for r in v
         )
@@ -176,13 +176,13 @@ class _Model:
         """``e^T v_i``: the static history's three vectors seen from a drifted platform."""
         return (_mat_t_vec(e, self.v[0]), _mat_t_vec(e, self.v[1]), _mat_t_vec(e, self.v[2]))
 
-    def b_taylor(
+    def specific_force_p0_taylor(
         self, t: float, order: int, u: tuple[Vec, Vec, Vec], parts: FloatArray | None
     ) -> list[Vec]:
         """Right-sided Taylor coefficients of ``e_k^T b`` at ``t``, ``order + 1`` vectors."""
         if not self.static:
             assert parts is not None
-            bk = self.problem.b_taylor(t, order, parts).tolist()
+            bk = self.problem.specific_force_p0_taylor(t, order, parts).tolist()
             return [(r[0], r[1], r[2]) for r in bk]
         a = self.rate * t
         ca, sa = math.cos(a), math.sin(a)
@@ -197,7 +197,7 @@ class _Model:
 
     def omega_jet(self, bk: list[Vec], order: int) -> list[Vec]:
         """Taylor coefficients of the true drift rate from those of ``e_k^T b`` (as
-        :meth:`core.model.Problem.omega_jet`, in plain floats)."""
+        :meth:`core.model.CompiledModel.omega_jet`, in plain floats)."""
         # R = e_k^T E = I + R_1 s + R_2 s^2 + ..., R' = R [omega x]; with [w x]^T v = -w x v
         # the terms R_m^T b_{n-m} that f_n = sum_m R_m^T b_{n-m} needs are, written out,
         #   R_1^T v = -w0 x v,   R_2^T v = (w0 x (w0 x v) - w1 x v) / 2,
@@ -319,7 +319,7 @@ def _law_and_axis(jet: list[Vec], t_k: float, representation: Representation) ->
 
 
 def _local_law(
-    problem: Problem, t_k: float, parts: FloatArray, representation: Representation
+    problem: CompiledModel, t_k: float, parts: FloatArray, representation: Representation
 ) -> tuple[_Law, FloatArray]:
     """:func:`_law_and_axis` from a numpy ``parts`` (for tests and callers outside the loop)."""
     order = 2 if representation == "liouville" else 3
@@ -349,7 +349,7 @@ class _PointCheck:
         parts: FloatArray | None,
         axis: Vec,
         law: _Law,
-        problem: Problem,
+        problem: CompiledModel,
     ) -> None:
         self.model = model
         self.t_k = t_k
@@ -372,7 +372,7 @@ class _PointCheck:
             by = u0y + ca * u1y + sa * u2y
             bz = u0z + ca * u1z + sa * u2z
         else:
-            bx, by, bz = self.problem.b(np.array([t]), self.parts)[0].tolist()
+            bx, by, bz = self.problem.specific_force_p0(np.array([t]), self.parts)[0].tolist()
         if not (math.isfinite(nu) and math.isfinite(theta)):
             return math.inf
         # f = Rot(c, theta)^T b (Rodrigues), then the true rate there.
@@ -405,7 +405,7 @@ class _Check:
     """
 
     def __init__(
-        self, problem: Problem, t_k: float, parts: FloatArray, axis: FloatArray, law: _Law
+        self, problem: CompiledModel, t_k: float, parts: FloatArray, axis: FloatArray, law: _Law
     ) -> None:
         self.problem = problem
         self.t_k = t_k
@@ -432,7 +432,7 @@ class _Check:
             vers = 2.0 * np.sin(0.5 * theta) ** 2
             f = cos_t * both[:, :3] - sin_t * both[:, 3:] + (vers * along)[:, None] * c
         else:
-            f = rotate_by_transpose(c, theta, self.problem.b(t, self.parts))
+            f = rotate_by_transpose(c, theta, self.problem.specific_force_p0(t, self.parts))
         omega = self.problem.polynomial(f)
         d = omega - nu[:, None] * c
         with np.errstate(invalid="ignore", divide="ignore"):
@@ -748,7 +748,7 @@ def _lean_end(
 
 
 def solve_analytic(
-    problem: Problem,
+    problem: CompiledModel,
     t_s: FloatArray,
     *,
     tolerance: float = 1e-2,
@@ -760,7 +760,7 @@ def solve_analytic(
 
     Parameters
     ----------
-    problem : Problem
+    problem : CompiledModel
     t_s : ndarray, shape (n,), s
         Strictly increasing output times, ``>= 0``; propagation starts at ``t = 0``.
     tolerance : float
@@ -828,12 +828,12 @@ def solve_analytic(
         model = _Model(local, shared.series) if stepped else shared
         e = quat_dcm_plain(q_k)
         u = model.frame(e)
-        parts = None if model.static else local.parts(np.array(e).reshape(3, 3))
+        parts = None if model.static else local.earth_parts_seen_from(np.array(e).reshape(3, 3))
         if model.static:  # plain floats: an overflow is an inf, not a warning
-            jet = model.omega_jet(model.b_taylor(t_k, order, u, parts), order)
+            jet = model.omega_jet(model.specific_force_p0_taylor(t_k, order, u, parts), order)
         else:
             with np.errstate(over="ignore", invalid="ignore"):
-                jet = model.omega_jet(model.b_taylor(t_k, order, u, parts), order)
+                jet = model.omega_jet(model.specific_force_p0_taylor(t_k, order, u, parts), order)
         law, c = _law_and_axis(jet, t_k, representation)
         # The pace at which the true axis can turn away from c: |omega'_perp| / nu0, and
         # gravity turning in platform axes at the Earth rate.
@@ -844,6 +844,7 @@ def solve_analytic(
         # The shortest step taken where the miss fails at once; at least one ulp of t_k so
         # that the run always moves on.
         min_len = max(step / _REFINE_POINTS**2, math.nextafter(t_k, math.inf) - t_k)
+        reason: EndReason
         t_end, reason = min(horizon, t_k + max_len), "end"
         if t_k + max_len < horizon:
             reason = "max_length"
@@ -885,13 +886,14 @@ def solve_analytic(
         else:
             theta = law.nu_theta_at(t_end - t_k)[1]
         elliptic = None
+        branch: Branch
         if law.elliptic is not None:
             branch, c1, c2 = "elliptic", None, None
             ell = law.elliptic
             elliptic = (float(ell.r), float(ell.h), float(ell.p))
         else:
             branch, c1, c2 = liouville_branch_scalar(
-                t_k, law.liouville.nu0, law.liouville.alpha, law.liouville.c0
+                t_k, law.liouville.nu0, law.liouville.half_log_slope, law.liouville.c0
             )
         intervals.append(
             Interval(
@@ -933,8 +935,8 @@ def solve_analytic(
     return sol
 
 
-def _parts_or(problem: Problem, parts: FloatArray | None, e: tuple[float, ...]) -> FloatArray:
-    return parts if parts is not None else problem.parts(np.array(e).reshape(3, 3))
+def _parts_or(problem: CompiledModel, parts: FloatArray | None, e: tuple[float, ...]) -> FloatArray:
+    return parts if parts is not None else problem.earth_parts_seen_from(np.array(e).reshape(3, 3))
 
 
 _SAMPLE_BLOCK = 1024  # points of one interval sampled at once (bounds the temporaries)
@@ -976,7 +978,7 @@ def _transpose(m: tuple[float, ...]) -> tuple[float, ...]:
 
 
 def _sample(
-    problem: Problem,
+    problem: CompiledModel,
     t_s: FloatArray,
     intervals: list[Interval],
     laws: list[_Law],
@@ -1013,7 +1015,7 @@ def _sample(
     highs = [int(ends[k]) for k in busy]
     liouville = all(laws[k].elliptic is None for k in busy)
     nu0 = [laws[k].nu0 for k in busy]
-    alpha = [laws[k].liouville.alpha for k in busy]
+    alpha = [laws[k].liouville.half_log_slope for k in busy]
     c0 = [laws[k].liouville.c0 for k in busy]
     t0 = [intervals[k].t_start_s for k in busy]
     a0 = [angles0[k] for k in busy]
@@ -1110,7 +1112,7 @@ def _sample_across(
     """
     axes = np.array([iv.axis for iv in intervals])
     nu0 = np.array([law.nu0 for law in laws])
-    alpha = np.array([law.liouville.alpha for law in laws])
+    alpha = np.array([law.liouville.half_log_slope for law in laws])
     c0 = np.array([law.liouville.c0 for law in laws])
     elliptic = np.array([law.elliptic is not None for law in laws])
     q_start = np.array(quats)

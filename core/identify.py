@@ -59,7 +59,7 @@ from numpy.typing import NDArray
 from core.arrays import BoolArray, FloatArray
 from core.errors import InputError, WorkLimitError
 from core.frames import skew
-from core.model import Problem, compile_model
+from core.model import CompiledModel, compile_model
 from core.picard import solve_picard
 from core.polynomial import compile_polynomial
 from core.types import AccelerationHistory, DriftPolynomial, PlatformModel, Site
@@ -269,7 +269,7 @@ class _Grid:
     """Quadrature of one experiment: ``w`` windows of ``n`` nodes; node ``(i, k)`` is
     ``t_all[i * (n - 1) + k]``; reading ``r`` is at the end of window ``ends[r] - 1`` (or 0)."""
 
-    problem: Problem
+    problem: CompiledModel
     edges: FloatArray
     basis: _Basis
     t_all: FloatArray
@@ -285,7 +285,7 @@ def _degree(powers: NDArray[np.int64]) -> int:
     return int(powers.sum(axis=1).max()) if powers.size else 0
 
 
-def _grid(problem: Problem, t_read: FloatArray, degree: int, nu_max: float) -> _Grid:
+def _grid(problem: CompiledModel, t_read: FloatArray, degree: int, nu_max: float) -> _Grid:
     hist = problem.history
     t_end = float(t_read[-1])
     cuts = [np.array([0.0, t_end]), t_read]
@@ -334,9 +334,9 @@ def _grid(problem: Problem, t_read: FloatArray, degree: int, nu_max: float) -> _
         # Held from each window's start: the node at a window's end sees the left limit.
         mid = 0.5 * (a + bnd)
         t_eval = mid[:, None] + (t - mid[:, None]) * (1.0 - 1e-9)
-        b = problem.b(t_eval.ravel()).reshape(w, n, 3)
+        b = problem.specific_force_p0(t_eval.ravel()).reshape(w, n, 3)
     else:
-        flat = problem.b(t_all)
+        flat = problem.specific_force_p0(t_all)
         idx = (np.arange(w) * (n - 1))[:, None] + np.arange(n)[None, :]
         b = flat[idx]
     reading_nodes = np.searchsorted(edges, t_read) * (n - 1)
@@ -568,7 +568,9 @@ def _prepare(problem: IdentificationProblem) -> tuple[list[_Experiment], NDArray
             raise InputError(f"{loc}.{name}", exc.message) from None
         if not compiled.history.covers(0.0, float(t[-1])):
             raise InputError(f"{loc}.acceleration.t_s", "the history must cover [0, last reading]")
-        nu = np.linalg.norm(compiled.polynomial(compiled.b(np.linspace(0.0, t[-1], 65))), axis=1)
+        nu = np.linalg.norm(
+            compiled.polynomial(compiled.specific_force_p0(np.linspace(0.0, t[-1], 65))), axis=1
+        )
         grid = _grid(compiled, t, degree, float(nu.max()))
         nodes += grid.t_all.size
         if nodes > MAX_NODES:

@@ -28,6 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from core.arrays import FloatArray
+from core.types import Branch
 
 __all__ = [
     "LiouvilleLaw",
@@ -187,7 +188,7 @@ def liouville_singularity(nu0: float, alpha: float, c0: float) -> float:
 
 def liouville_branch(
     t0: float, nu0: float, alpha: float, c0: float
-) -> tuple[str, float | None, float | None]:
+) -> tuple[Branch, float | None, float | None]:
     """The paper's branch name and constants ``c1``, ``c2`` (``None`` where undefined)."""
     if nu0 == 0.0:
         return "zero", None, None
@@ -262,7 +263,7 @@ def liouville_nu_theta_scalar(
 
 def liouville_branch_scalar(
     t0: float, nu0: float, alpha: float, c0: float
-) -> tuple[str, float | None, float | None]:
+) -> tuple[Branch, float | None, float | None]:
     """:func:`liouville_branch` in plain floats."""
     if nu0 == 0.0:
         return "zero", None, None
@@ -352,19 +353,19 @@ def liouville_nu_theta_into(
 
 @dataclass(frozen=True, slots=True)
 class LiouvilleLaw:
-    """Eq. (8) through ``nu(0) = nu0``, ``alpha = y0' / 2``: a :class:`core.rate_law.RateLaw`."""
+    """Eq. (8) through ``nu(0) = nu0``: a :class:`core.rate_law.RateLaw`."""
 
     nu0: float
-    alpha: float
+    half_log_slope: float  # alpha = y0' / 2 = nu0' / (2 nu0) of the formulas above, 1/s
     c0: float
 
     def nu_theta(self, tau: FloatArray) -> tuple[FloatArray, FloatArray]:
-        return liouville_nu_theta(self.nu0, self.alpha, self.c0, tau)
+        return liouville_nu_theta(self.nu0, self.half_log_slope, self.c0, tau)
 
     def nu_theta_at(self, tau: float) -> tuple[float, float]:
         """:meth:`nu_theta` at one offset, in plain floats."""
-        return liouville_nu_theta_scalar(self.nu0, self.alpha, self.c0, tau)
+        return liouville_nu_theta_scalar(self.nu0, self.half_log_slope, self.c0, tau)
 
     @property
     def tau_singular(self) -> float:
-        return liouville_singularity(self.nu0, self.alpha, self.c0)
+        return liouville_singularity(self.nu0, self.half_log_slope, self.c0)

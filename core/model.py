@@ -21,7 +21,7 @@ from core.history import History, compile_history, static_history
 from core.polynomial import CompiledPolynomial, compile_polynomial, compose_jet
 from core.types import DriftSolution, Interval, PlatformModel
 
-__all__ = ["Problem", "compile_model", "rotate_by_transpose", "chunks", "OutputSeries"]
+__all__ = ["CompiledModel", "compile_model", "rotate_by_transpose", "chunks", "OutputSeries"]
 
 
 CHUNK_POINTS = 8192
@@ -48,7 +48,7 @@ class OutputSeries:
         self,
         method: str,
         t_s: FloatArray,
-        problem: Problem,
+        problem: CompiledModel,
         stats: dict[str, float],
         intervals: tuple[Interval, ...] = (),
     ) -> DriftSolution:
@@ -75,13 +75,13 @@ def rotate_by_transpose(axis: FloatArray, angle: FloatArray, v: FloatArray) -> F
 
 
 @dataclass(frozen=True)
-class Problem:
+class CompiledModel:
     """A validated, compiled drift problem (SI).
 
     The Earth turns the site frame about the fixed unit axis ``w`` at ``rate``:
     ``C_in(t) = Rot(w, rate t) = M0 + cos(rate t) M1 + sin(rate t) M2`` with ``M0 = w w^T``,
-    ``M1 = I - w w^T``, ``M2 = [w x]``. ``n_parts[i] = C_np0^T M_i`` so that
-    ``b(t) = sum_i g_i(t) n_parts[i] A(t)`` is three matrix products on a whole grid.
+    ``M1 = I - w w^T``, ``M2 = [w x]``. ``earth_parts[i] = C_np0^T M_i`` so that
+    ``b(t) = sum_i g_i(t) earth_parts[i] A(t)`` is three matrix products on a whole grid.
 
     Attributes
     ----------
@@ -93,7 +93,7 @@ class Problem:
     polynomial : CompiledPolynomial
     history : History
     rate_rad_s : float
-    n_parts : ndarray, shape (3, 3, 3)
+    earth_parts : ndarray, shape (3, 3, 3)
     """
 
     c_np0: FloatArray
@@ -102,19 +102,19 @@ class Problem:
     polynomial: CompiledPolynomial
     history: History
     rate_rad_s: float
-    n_parts: FloatArray
+    earth_parts: FloatArray
 
-    def parts(self, e_k: FloatArray) -> FloatArray:
-        """``e_k^T n_parts[i]``: the Earth-rate parts seen from a drifted platform, (3, 3, 3)."""
-        return np.asarray(np.einsum("ji,kjl->kil", e_k, self.n_parts))
+    def earth_parts_seen_from(self, e_k: FloatArray) -> FloatArray:
+        """``e_k^T earth_parts[i]``: the Earth's parts seen from a drifted platform, (3, 3, 3)."""
+        return np.asarray(np.einsum("ji,kjl->kil", e_k, self.earth_parts))
 
-    def b(self, t: ArrayLike, parts: FloatArray | None = None) -> FloatArray:
+    def specific_force_p0(self, t: ArrayLike, parts: FloatArray | None = None) -> FloatArray:
         """Specific force in initial platform axes, ``C_np0^T C_in(t) A(t)``, shape (n, 3).
 
-        With ``parts = self.parts(e_k)`` the result is ``e_k^T b(t)``.
+        With ``parts = self.earth_parts_seen_from(e_k)`` the result is ``e_k^T b(t)``.
         """
         t = np.atleast_1d(np.asarray(t, dtype=float))
-        parts = self.n_parts if parts is None else parts
+        parts = self.earth_parts if parts is None else parts
         a = self.rate_rad_s * t
         if self.history.kind == "static":
             u = parts @ self.history.values[0]  # (3, 3): one vector per part
@@ -126,10 +126,12 @@ class Problem:
             + np.sin(a)[:, None] * (acc @ parts[2].T)
         )
 
-    def b_taylor(self, t: float, order: int, parts: FloatArray | None = None) -> FloatArray:
+    def specific_force_p0_taylor(
+        self, t: float, order: int, parts: FloatArray | None = None
+    ) -> FloatArray:
         """Right-sided Taylor coefficients of ``b`` (or ``e_k^T b``) at ``t``, (order + 1, 3)."""
         acc = self.history.taylor(t, order)
-        parts = self.n_parts if parts is None else parts
+        parts = self.earth_parts if parts is None else parts
         a = self.rate_rad_s * t
         # Taylor coefficients of C_in(t + s): m-th derivative of cos/sin over m!.
         rot = [parts[0] + math.cos(a) * parts[1] + math.sin(a) * parts[2]]
@@ -147,8 +149,8 @@ class Problem:
         """Taylor coefficients of the true drift rate (platform axes) at ``t``.
 
         The platform's attitude follows the true dynamics ``dE/dt = E [omega x]`` from
-        ``E(t) = e_k``, given as ``parts = self.parts(e_k)``. The recursion runs order by
-        order: ``omega_n`` needs ``f_0..f_n``, which need ``R_0..R_n`` (``R = e_k^T E``),
+        ``E(t) = e_k``, given as ``parts = self.earth_parts_seen_from(e_k)``. The recursion runs
+        order by order: ``omega_n`` needs ``f_0..f_n``, which need ``R_0..R_n`` (``R = e_k^T E``),
         which need ``omega_0..omega_{n-1}``.
 
         Returns
@@ -156,7 +158,7 @@ class Problem:
         ndarray, shape (order + 1, 3)
             ``omega(t + s) = sum_k out[k] s**k``; derivatives are ``k! out[k]``.
         """
-        bk = self.b_taylor(t, order, parts)  # e_k^T b_n
+        bk = self.specific_force_p0_taylor(t, order, parts)  # e_k^T b_n
         r = [np.eye(3)]
         f = np.zeros((order + 1, 3))
         omega = np.zeros((order + 1, 3))
@@ -170,7 +172,7 @@ class Problem:
         return omega
 
 
-def compile_model(model: PlatformModel) -> Problem:
+def compile_model(model: PlatformModel) -> CompiledModel:
     """Validate a :class:`PlatformModel` and precompute what the solvers share."""
     lat = float(model.site.latitude_rad)
     if not (math.isfinite(lat) and abs(lat) <= math.pi / 2 + 1e-12):
@@ -198,12 +200,12 @@ def compile_model(model: PlatformModel) -> Problem:
     speed = float(np.linalg.norm(w_ned))
     w = w_ned / speed if speed > 0.0 else np.array([0.0, 0.0, 1.0])
     m0 = np.outer(w, w)
-    n_parts = np.stack([c.T @ m0, c.T @ (np.eye(3) - m0), c.T @ skew(w)])
-    return Problem(
+    earth_parts = np.stack([c.T @ m0, c.T @ (np.eye(3) - m0), c.T @ skew(w)])
+    return CompiledModel(
         c_np0=c,
         w_ned=w_ned,
         rate_rad_s=speed,
-        n_parts=n_parts,
+        earth_parts=earth_parts,
         gravity_m_s2=float(g),
         polynomial=compile_polynomial(model.drift),
         history=history,

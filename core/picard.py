@@ -61,7 +61,7 @@ from core.frames import (
     quat_mul,
     quat_rotvec,
 )
-from core.model import OutputSeries, Problem, chunks
+from core.model import CompiledModel, OutputSeries, chunks
 from core.reference import solve_reference
 from core.types import DriftSolution
 
@@ -194,7 +194,7 @@ class _RowPolynomial:
     """The drift polynomial on component-major (3, m) specific forces, as one matrix product
     of its monomials (the bias term added apart)."""
 
-    def __init__(self, problem: Problem) -> None:
+    def __init__(self, problem: CompiledModel) -> None:
         powers = problem.polynomial.powers
         coefs = problem.polynomial.coefficients
         const = np.all(powers == 0, axis=1)
@@ -227,13 +227,13 @@ class _RowPolynomial:
         return np.asarray(out)
 
 
-def _degree(problem: Problem) -> int:
+def _degree(problem: CompiledModel) -> int:
     poly = problem.polynomial
     used = np.any(poly.coefficients != 0.0, axis=1)
     return int(poly.powers[used].sum(axis=1).max()) if np.any(used) else 0
 
 
-def _rot_sensitivity(problem: Problem, b: FloatArray) -> FloatArray:
+def _rot_sensitivity(problem: CompiledModel, b: FloatArray) -> FloatArray:
     """``max_e |d omega / d(rotation about e)|`` at specific forces ``b`` (finite differences)."""
     eps = 1e-6
     base = problem.polynomial(b)
@@ -252,7 +252,7 @@ class _Plan:
     nu_max: float
 
 
-def _plan(problem: Problem, t_end: float) -> _Plan:
+def _plan(problem: CompiledModel, t_end: float) -> _Plan:
     """Windows (cut at breaks, subdivided by content phase) and nodes per window."""
     hist = problem.history
     cuts = [np.array([0.0, t_end])]
@@ -265,7 +265,7 @@ def _plan(problem: Problem, t_end: float) -> _Plan:
     # edges (a subsample if there are many) and a uniform grid.
     stride = max(1, coarse.size // 2000)
     probe = np.union1d(coarse[::stride], np.linspace(0.0, t_end, 65))
-    b = problem.b(probe)
+    b = problem.specific_force_p0(probe)
     nu = np.linalg.norm(problem.polynomial(b), axis=1)
     sens = _rot_sensitivity(problem, b)
     nu_max = float(nu.max())
@@ -304,7 +304,9 @@ def _plan(problem: Problem, t_end: float) -> _Plan:
     return _Plan(edges, n, rate_l, nu_max)
 
 
-def _earth_turn(problem: Problem, a: FloatArray, t: FloatArray) -> tuple[FloatArray, FloatArray]:
+def _earth_turn(
+    problem: CompiledModel, a: FloatArray, t: FloatArray
+) -> tuple[FloatArray, FloatArray]:
     """``cos`` and ``sin`` of the Earth angle at the nodes ``t`` (w, n), flattened; by angle
     addition from each window start when the windows are short (series to 1e-20)."""
     rate = problem.rate_rad_s
@@ -320,11 +322,11 @@ def _earth_turn(problem: Problem, a: FloatArray, t: FloatArray) -> tuple[FloatAr
 
 
 def _force_at_nodes(
-    problem: Problem, a: FloatArray, bnd: FloatArray, t: FloatArray, parts: FloatArray
+    problem: CompiledModel, a: FloatArray, bnd: FloatArray, t: FloatArray, parts: FloatArray
 ) -> FloatArray:
     """``E_g^T b`` at the nodes ``t`` (w, n) of windows ``[a, bnd]``, with
-    ``parts = problem.parts(E_g)``; each window lies inside one piece of the history (a step
-    history is held at its value at the window start).
+    ``parts = problem.earth_parts_seen_from(E_g)``; each window lies inside one piece of the
+    history (a step history is held at its value at the window start).
 
     Returns component-major ``(3, w * n)``.
     """
@@ -356,12 +358,12 @@ def _force_at_nodes(
     return np.asarray(out)
 
 
-def _force_at_times(problem: Problem, t: FloatArray) -> FloatArray:
-    """``b(t)`` (m, 3) as :meth:`Problem.b` (a step history takes the value after a jump at
+def _force_at_times(problem: CompiledModel, t: FloatArray) -> FloatArray:
+    """``b(t)`` (m, 3) as :meth:`CompiledModel.b` (a step history takes the value after a jump at
     ``t``), without copying the history's columns on every call."""
     hist = problem.history
     if hist.kind in ("static", "cubic"):
-        return problem.b(t)
+        return problem.specific_force_p0(t)
     knots = hist.t_s
     v = hist.values
     if hist.kind == "previous":
@@ -373,7 +375,7 @@ def _force_at_times(problem: Problem, t: FloatArray) -> FloatArray:
         acc = np.where(
             (t >= knots[-1])[:, None], v[-1], np.where((t <= knots[0])[:, None], v[0], acc)
         )
-    parts = problem.n_parts
+    parts = problem.earth_parts
     a = problem.rate_rad_s * t
     return np.asarray(
         acc @ parts[0].T
@@ -420,7 +422,7 @@ def _tail_estimate(coef: FloatArray) -> FloatArray:
 
 
 def _iterate(
-    problem: Problem,
+    problem: CompiledModel,
     poly: _RowPolynomial,
     edges: FloatArray,
     q: FloatArray,
@@ -436,7 +438,7 @@ def _iterate(
     half = 0.5 * (bnd - a)
     t = a[:, None] + (basis.x[None, :] + 1.0) * half[:, None]
     t[:, 0], t[:, -1] = a, bnd
-    parts = problem.parts(quat_dcm(q))
+    parts = problem.earth_parts_seen_from(quat_dcm(q))
     bg = _force_at_nodes(problem, a, bnd, t, parts)
     phi = np.zeros_like(bg)
     half_row = half[None, :, None]
@@ -597,7 +599,7 @@ def _integral_from_start(coef: FloatArray, x: FloatArray) -> FloatArray:
 
 
 def _fill(
-    problem: Problem,
+    problem: CompiledModel,
     t_s: FloatArray,
     out: OutputSeries,
     lo: int,
@@ -651,12 +653,12 @@ def _fill(
         out.phi[part] = phi if identity else quat_rotvec(qt)
 
 
-def solve_picard(problem: Problem, t_s: FloatArray, *, tol: float = 1e-12) -> DriftSolution:
+def solve_picard(problem: CompiledModel, t_s: FloatArray, *, tol: float = 1e-12) -> DriftSolution:
     """Solve the true model by Chebyshev-Picard iteration and sample it on ``t_s``.
 
     Parameters
     ----------
-    problem : Problem
+    problem : CompiledModel
     t_s : ndarray, shape (n,), s
         Strictly increasing output times, ``t_s[0] >= 0``; the drift starts at ``t = 0``.
     tol : float
@@ -771,7 +773,7 @@ def solve_picard(problem: Problem, t_s: FloatArray, *, tol: float = 1e-12) -> Dr
     return out.solution("picard", t_s, problem, stats)
 
 
-def _fallback(problem: Problem, t_s: FloatArray, stats: dict[str, float]) -> DriftSolution:
+def _fallback(problem: CompiledModel, t_s: FloatArray, stats: dict[str, float]) -> DriftSolution:
     """The reference integration, labelled as this method's answer with the fallback counted."""
     ref = solve_reference(problem, t_s)
     merged = dict(stats)

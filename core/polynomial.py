@@ -80,28 +80,6 @@ class CompiledPolynomial:
         out = mono.T @ self.coefficients
         return np.asarray(out.reshape(f.shape))
 
-    def jet(self, f_jet: FloatArray) -> FloatArray:
-        """Taylor coefficients of ``omega(t)`` from those of ``f(t)`` (orders up to 3).
-
-        ``P(f0 + d) = sum_beta D_beta d^beta`` exactly (multivariate Taylor expansion), so with
-        ``d(s) = f1 s + f2 s^2 + f3 s^3``: ``omega_1 = J f1``, ``omega_2 = J f2 + Q2(f1)``,
-        ``omega_3 = J f3 + H[f1, f2] + Q3(f1)``, where ``Q_k(v) = sum_{|beta|=k} D_beta v^beta``.
-
-        Parameters
-        ----------
-        f_jet : ndarray, shape (K + 1, 3), K <= 3
-            ``f(t0 + s) = sum_k f_jet[k] s**k``.
-
-        Returns
-        -------
-        ndarray, shape (K + 1, 3)
-            ``omega(t0 + s) = sum_k out[k] s**k``.
-        """
-        order = f_jet.shape[0] - 1
-        if order > 3:
-            raise ValueError("jet: orders above 3 are not implemented")
-        return compose_jet(self.expansion(f_jet[0], order), f_jet)
-
     def expansion(self, f0: FloatArray, order: int) -> list[FloatArray]:
         """``D_beta = d^beta P(f0) / beta!`` for ``|beta| = 0..order``, grouped by ``|beta|``.
 
@@ -126,25 +104,25 @@ class PlainPolynomial:
     vector and a 3x3 matrix; only the terms of total order >= 2 go through the power tables.
     """
 
-    __slots__ = ("terms", "k0", "k1", "max_x", "max_y", "max_z", "_spare")
+    __slots__ = ("terms", "bias", "linear", "max_x", "max_y", "max_z", "_spare")
 
     def __init__(self, powers: NDArray[np.int64], coefficients: FloatArray) -> None:
-        k0 = [0.0, 0.0, 0.0]
-        k1 = [0.0] * 9  # row-major: omega_i += k1[3 i + j] f_j
+        bias = [0.0, 0.0, 0.0]
+        linear = [0.0] * 9  # row-major: omega_i += linear[3 i + j] f_j
         self.terms: list[tuple[int, int, int, float, float, float]] = []
         for (a, b, c), (kx, ky, kz) in zip(powers.tolist(), coefficients.tolist(), strict=True):
             order = a + b + c
             if order == 0:
-                k0 = [k0[0] + kx, k0[1] + ky, k0[2] + kz]
+                bias = [bias[0] + kx, bias[1] + ky, bias[2] + kz]
             elif order == 1:
                 j = 0 if a else (1 if b else 2)
-                k1[j] += kx
-                k1[3 + j] += ky
-                k1[6 + j] += kz
+                linear[j] += kx
+                linear[3 + j] += ky
+                linear[6 + j] += kz
             else:
                 self.terms.append((int(a), int(b), int(c), float(kx), float(ky), float(kz)))
-        self.k0 = (k0[0], k0[1], k0[2])
-        self.k1 = tuple(k1)
+        self.bias = (bias[0], bias[1], bias[2])
+        self.linear = tuple(linear)
         self._spare: list[PlainSeries] = []  # order-3 workspaces, reused across runs
         self.max_x = max((t[0] for t in self.terms), default=0)
         self.max_y = max((t[1] for t in self.terms), default=0)
@@ -152,10 +130,10 @@ class PlainPolynomial:
 
     def value(self, fx: float, fy: float, fz: float) -> tuple[float, float, float]:
         """``P(f)`` for one specific force (3 floats)."""
-        k = self.k1
-        wx = self.k0[0] + k[0] * fx + k[1] * fy + k[2] * fz
-        wy = self.k0[1] + k[3] * fx + k[4] * fy + k[5] * fz
-        wz = self.k0[2] + k[6] * fx + k[7] * fy + k[8] * fz
+        k = self.linear
+        wx = self.bias[0] + k[0] * fx + k[1] * fy + k[2] * fz
+        wy = self.bias[1] + k[3] * fx + k[4] * fy + k[5] * fz
+        wz = self.bias[2] + k[6] * fx + k[7] * fy + k[8] * fz
         if not self.terms:
             return wx, wy, wz
         px = [1.0, fx]
@@ -212,12 +190,12 @@ class PlainSeries:
     so one instance serves every interval of a run (it is not shared between threads).
     """
 
-    __slots__ = ("n", "bases", "one", "plan", "k0", "k1")
+    __slots__ = ("n", "bases", "one", "plan", "bias", "linear")
 
     def __init__(self, poly: PlainPolynomial, order: int = 3) -> None:
         self.n = 0
-        self.k0 = poly.k0
-        self.k1 = poly.k1
+        self.bias = poly.bias
+        self.linear = poly.linear
         size = order + 1
         tops = (poly.max_x, poly.max_y, poly.max_z)
         self.one = [1.0] + [0.0] * order  # s^0
@@ -240,14 +218,14 @@ class PlainSeries:
 
     def push(self, fx: float, fy: float, fz: float) -> tuple[float, float, float]:
         n = self.n
-        k = self.k1
+        k = self.linear
         wx = k[0] * fx + k[1] * fy + k[2] * fz
         wy = k[3] * fx + k[4] * fy + k[5] * fz
         wz = k[6] * fx + k[7] * fy + k[8] * fz
         if n == 0:
-            wx += self.k0[0]
-            wy += self.k0[1]
-            wz += self.k0[2]
+            wx += self.bias[0]
+            wy += self.bias[1]
+            wz += self.bias[2]
         if not self.plan:
             self.n = n + 1
             return wx, wy, wz

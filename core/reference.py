@@ -17,7 +17,7 @@ from scipy.integrate import solve_ivp
 from core.arrays import FloatArray
 from core.errors import GyrodriftError, WorkLimitError
 from core.frames import quat_apply, quat_apply_conj, quat_rotvec
-from core.model import OutputSeries, Problem, chunks
+from core.model import CompiledModel, OutputSeries, chunks
 from core.types import DriftSolution
 
 __all__ = ["solve_reference"]
@@ -30,7 +30,7 @@ MAX_RHS_EVALUATIONS = 1_000_000
 :class:`WorkLimitError` rather than running unbounded."""
 
 
-def _rhs(problem: Problem, budget: list[int]):  # type: ignore[no-untyped-def]
+def _rhs(problem: CompiledModel, budget: list[int]):  # type: ignore[no-untyped-def]
     def rhs(t: float, y: FloatArray) -> FloatArray:
         budget[0] -= 1
         if budget[0] < 0:
@@ -40,7 +40,7 @@ def _rhs(problem: Problem, budget: list[int]):  # type: ignore[no-untyped-def]
                 " shorten the horizon or check the drift and acceleration magnitudes",
             )
         q = y[:4] / np.sqrt(y[:4] @ y[:4])
-        f = quat_apply_conj(q[None, :], problem.b(t))
+        f = quat_apply_conj(q[None, :], problem.specific_force_p0(t))
         w = problem.polynomial(f)[0]
         q0, q1, q2, q3 = y[:4]
         return np.array(
@@ -57,13 +57,13 @@ def _rhs(problem: Problem, budget: list[int]):  # type: ignore[no-untyped-def]
 
 
 def solve_reference(
-    problem: Problem, t_s: FloatArray, *, rtol: float = 1e-12, atol: float = 1e-16
+    problem: CompiledModel, t_s: FloatArray, *, rtol: float = 1e-12, atol: float = 1e-16
 ) -> DriftSolution:
     """Integrate the true model and sample it on ``t_s``.
 
     Parameters
     ----------
-    problem : Problem
+    problem : CompiledModel
     t_s : ndarray, shape (n,), s
         Non-decreasing output times, ``t_s[0] >= 0``; integration starts at ``t = 0``.
     rtol, atol : float
@@ -87,9 +87,9 @@ def solve_reference(
     y = np.array([1.0, 0.0, 0.0, 0.0, 0.0])
     out = OutputSeries(t_s.size)
 
-    def fill(seg: Problem, part: slice, states: FloatArray) -> None:
+    def fill(seg: CompiledModel, part: slice, states: FloatArray) -> None:
         q = states[:, :4] / np.linalg.norm(states[:, :4], axis=1)[:, None]
-        omega_p = problem.polynomial(quat_apply_conj(q, seg.b(t_s[part])))
+        omega_p = problem.polynomial(quat_apply_conj(q, seg.specific_force_p0(t_s[part])))
         out.omega_p[part] = omega_p
         out.nu[part] = np.linalg.norm(omega_p, axis=1)
         out.omega_i[part] = quat_apply(q, omega_p) @ problem.c_np0.T

@@ -15,7 +15,7 @@ from core.analytic import solve_analytic
 from core.arrays import FloatArray
 from core.cost import choose_method
 from core.errors import InputError
-from core.model import Problem, compile_model
+from core.model import CompiledModel, compile_model
 from core.reference import solve_reference
 from core.types import (
     Comparison,
@@ -45,7 +45,7 @@ def _grid(t_s: ArrayLike) -> FloatArray:
     return t
 
 
-def _check_coverage(problem: Problem, t: FloatArray) -> None:
+def _check_coverage(problem: CompiledModel, t: FloatArray) -> None:
     if not problem.history.covers(0.0, float(t[-1])):
         h = problem.history.t_s
         raise InputError(
@@ -62,7 +62,7 @@ class _Options(NamedTuple):
     rtol: float
 
 
-def _analytic(problem: Problem, t: FloatArray, o: _Options) -> DriftSolution:
+def _analytic(problem: CompiledModel, t: FloatArray, o: _Options) -> DriftSolution:
     return solve_analytic(
         problem,
         t,
@@ -73,17 +73,17 @@ def _analytic(problem: Problem, t: FloatArray, o: _Options) -> DriftSolution:
     )
 
 
-def _numerical(problem: Problem, t: FloatArray, o: _Options) -> DriftSolution:
+def _numerical(problem: CompiledModel, t: FloatArray, o: _Options) -> DriftSolution:
     return solve_reference(problem, t, rtol=o.rtol)
 
 
-def _picard(problem: Problem, t: FloatArray, o: _Options) -> DriftSolution:
+def _picard(problem: CompiledModel, t: FloatArray, o: _Options) -> DriftSolution:
     from core.picard import solve_picard
 
     return solve_picard(problem, t)
 
 
-METHODS: dict[str, Callable[[Problem, FloatArray, _Options], DriftSolution]] = {
+METHODS: dict[str, Callable[[CompiledModel, FloatArray, _Options], DriftSolution]] = {
     "analytic": _analytic,
     "numerical": _numerical,
     "picard": _picard,

@@ -26,6 +26,8 @@ __all__ = [
     "Representation",
     "Method",
     "SolverName",
+    "Branch",
+    "EndReason",
     "Site",
     "DriftPolynomial",
     "AccelerationHistory",
@@ -40,11 +42,16 @@ Representation = Literal["liouville", "elliptic", "auto"]
 Method = Literal["analytic", "numerical", "picard", "auto"]
 """``auto`` is resolved to one of the others before a solver runs (:func:`core.choose_method`)."""
 SolverName = Literal["analytic", "numerical", "picard"]
+Branch = Literal["ch", "sh", "sin", "rational", "exponential", "zero", "elliptic"]
+"""Closed form of ``nu`` on one analytic interval (see :class:`Interval`)."""
+EndReason = Literal["tolerance", "max_length", "discontinuity", "singularity", "end", "min_length"]
+"""Why an analytic interval ended (see :class:`Interval`)."""
 
 
 @dataclass(frozen=True)
 class Site:
-    """Where the platform stands.
+    """Where the platform stands (the core's, SI; the HTTP contract's namesake, in degrees, is
+    ``api_schemas.request.Site``).
 
     Attributes
     ----------
@@ -79,6 +86,9 @@ class DriftPolynomial:
 @dataclass(frozen=True)
 class AccelerationHistory:
     """Specific force at the site (what an accelerometer fixed there reads), in NED.
+
+    The core's, SI; the HTTP contract's namesake (units of the request, CSV or arrays) is
+    ``api_schemas.request.AccelerationHistory``, converted to this one by ``api_schemas``.
 
     Attributes
     ----------
@@ -128,6 +138,8 @@ class PlatformModel:
 class Interval:
     """One interval of the analytic approximation (frozen rotation axis).
 
+    The core's, SI; its rendering in a response is ``api_schemas.response.Interval``.
+
     ``branch`` is one of ``ch`` (``c0 < 0``: ``nu = c1 ch^-2(W/2)``), ``sh`` (``c0 > 0, c1 > 0``),
     ``sin`` (``c0 > 0, c1 < 0``), ``rational`` (``c1 = 0``: ``nu = 2 / (c0 (t - c2)^2)``),
     ``exponential`` (``c0 = 0``: ``nu = nu0 exp(y0' (t - t_start))``), ``zero`` (``nu0 = 0``) or
@@ -138,14 +150,14 @@ class Interval:
 
     t_start_s: float
     t_end_s: float
-    branch: str
+    branch: Branch
     c0: float
     c1: float | None
     c2: float | None
     axis: FloatArray
     rotation_angle_rad: float
     nu0_rad_s: float
-    end_reason: str
+    end_reason: EndReason
     elliptic: tuple[float, float, float] | None = None
 
 
@@ -190,6 +202,9 @@ class DriftSolution:
 @dataclass(frozen=True)
 class Comparison:
     """One method against the numerical reference on one grid.
+
+    The core's, with both solutions; its rendering in a response is
+    ``api_schemas.response.Comparison``.
 
     ``max_projection_deviation = max_t max_j |omega_j - omega_j_ref| / max_t nu_ref`` (platform
     axes); ``max_nu_deviation = max_t |nu - nu_ref| / max_t nu_ref``;

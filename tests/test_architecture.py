@@ -38,3 +38,32 @@ def test_layer_imports_only_what_it_may(package: str) -> None:
         if extra:
             offenders[str(path.relative_to(ROOT))] = sorted(extra)
     assert not offenders, f"{package} imports outside its layer: {offenders}"
+
+
+# Names that exist both in the core (its SI data) and in the contract (its HTTP rendering).
+SHARED_NAMES = {"Site", "AccelerationHistory", "Interval", "Comparison"}
+
+
+def _bare_imports(path: Path, package: str) -> set[str]:
+    """Names imported unaliased from ``package`` (or its modules) by one file."""
+    tree = ast.parse(path.read_text())
+    names: set[str] = set()
+    for node in ast.walk(tree):
+        if (
+            isinstance(node, ast.ImportFrom)
+            and node.level == 0
+            and node.module
+            and node.module.split(".")[0] == package
+        ):
+            names.update(a.asname or a.name for a in node.names)
+    return names
+
+
+def test_no_module_imports_the_core_and_the_contract_namesake_under_one_name() -> None:
+    clashes = {}
+    for top in ("core", "api_schemas", "app", "bench", "tests"):
+        for path in sorted((ROOT / top).rglob("*.py")):
+            both = _bare_imports(path, "core") & _bare_imports(path, "api_schemas") & SHARED_NAMES
+            if both:
+                clashes[str(path.relative_to(ROOT))] = sorted(both)
+    assert not clashes, f"core and api_schemas names imported under one name: {clashes}"

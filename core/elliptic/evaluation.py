@@ -50,27 +50,33 @@ def evaluate_orbit(
     """``x(s)`` and (if ``theta``) ``integral_0^s x``, dimensionless; NaN outside the regular
     interval (and for the integral when not asked for)."""
     x = np.full(s.shape, np.nan)
-    big_theta = np.full(s.shape, np.nan)
+    theta_scaled = np.full(s.shape, np.nan)
     ok = (s > orbit.s_backward) & (s < orbit.s_forward)
     t = s[ok]
-    k1 = orbit.k1
+    slope_scaled = orbit.slope_scaled
     kind = orbit.kind
     if kind == "constant":
-        x[ok], big_theta[ok] = 1.0, t
+        x[ok], theta_scaled[ok] = 1.0, t
     elif kind == "exponential":
-        x[ok], big_theta[ok] = np.exp(k1 * t), np.expm1(k1 * t) / k1
-    elif kind == "parabolic":  # x = (1 + k1 s / 2)^2
-        u = 1.0 + 0.5 * k1 * t
-        x[ok], big_theta[ok] = u * u, t * (1.0 + 0.5 * k1 * t + k1 * k1 * t * t / 12.0)
-    elif kind == "rational":  # x = (1 - k1 s / 2)^-2
-        u = 1.0 - 0.5 * k1 * t
-        x[ok], big_theta[ok] = 1.0 / (u * u), t / u
+        x[ok], theta_scaled[ok] = (
+            np.exp(slope_scaled * t),
+            np.expm1(slope_scaled * t) / slope_scaled,
+        )
+    elif kind == "parabolic":  # x = (1 + slope_scaled s / 2)^2
+        u = 1.0 + 0.5 * slope_scaled * t
+        x[ok], theta_scaled[ok] = (
+            u * u,
+            t * (1.0 + 0.5 * slope_scaled * t + slope_scaled * slope_scaled * t * t / 12.0),
+        )
+    elif kind == "rational":  # x = (1 - slope_scaled s / 2)^-2
+        u = 1.0 - 0.5 * slope_scaled * t
+        x[ok], theta_scaled[ok] = 1.0 / (u * u), t / u
     else:
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             if not theta:
                 g, _, _ = _antiderivative(orbit, orbit.f0 + orbit.omega * t, integral=False)
                 x[ok] = orbit.base + orbit.scale * g
-                return x, big_theta
+                return x, theta_scaled
             total = np.concatenate([[orbit.f0], orbit.f0 + orbit.omega * t])
             g, j, rem = _antiderivative(orbit, total)
             x[ok] = orbit.base + orbit.scale * g[1:]
@@ -84,8 +90,8 @@ def evaluate_orbit(
             for n in range(len(orbit.taylor) - 1, -1, -1):
                 acc = acc * ts + orbit.taylor[n] / (n + 1)
             closed[small] = acc * ts
-        big_theta[ok] = closed
-    return x, big_theta
+        theta_scaled[ok] = closed
+    return x, theta_scaled
 
 
 @dataclass(frozen=True)
@@ -136,13 +142,13 @@ class EllipticSolution:
         if not np.all(np.isfinite(t)):
             raise InputError("tau", "must be finite")
         flat = np.atleast_1d(t).ravel()
-        x, big_theta = evaluate_orbit(self._orbit, self._omega_s * flat, theta)
+        x, theta_scaled = evaluate_orbit(self._orbit, self._omega_s * flat, theta)
         outside = (flat >= self.tau_singular_s) | (flat <= self._orbit.s_backward / self._omega_s)
         x[outside] = np.nan
-        big_theta[outside] = np.nan
+        theta_scaled[outside] = np.nan
         return (
             (self.nu0_rad_s * x).reshape(t.shape),
-            (self.nu0_rad_s / self._omega_s * big_theta).reshape(t.shape),
+            (self.nu0_rad_s / self._omega_s * theta_scaled).reshape(t.shape),
         )
 
     def nu(self, tau: ArrayLike) -> FloatArray:

@@ -28,10 +28,10 @@ class Orbit:
     """``x(s) = base + scale G(psi0 + omega s)`` (or an elementary law), ``x(0) = 1``."""
 
     kind: Kind
-    big_r: float  # r nu0 / omega_s^2
-    big_h: float  # h / omega_s^2
-    big_p: float  # p / (nu0 omega_s^2)
-    k1: float  # y0' / omega_s
+    r_scaled: float  # R = r nu0 / omega_s^2
+    h_scaled: float  # H = h / omega_s^2
+    p_scaled: float  # P = p / (nu0 omega_s^2)
+    slope_scaled: float  # k = x'(0) = y0' / omega_s
     base: float = 0.0
     scale: float = 0.0
     m: float = math.nan
@@ -48,13 +48,15 @@ class Orbit:
     s_taylor: float = 0.0
 
 
-def _taylor(big_r: float, big_h: float, big_p: float, k1: float) -> tuple[tuple[float, ...], float]:
+def _taylor(
+    r_scaled: float, h_scaled: float, p_scaled: float, slope_scaled: float
+) -> tuple[tuple[float, ...], float]:
     """Taylor coefficients of ``x(s)`` from ``x'' = 3R x^2 + 2H x + P`` and the safe radius."""
-    c = [1.0, k1]
+    c = [1.0, slope_scaled]
     for n in range(_TAYLOR_TERMS - 2):
         conv = sum(c[i] * c[n - i] for i in range(n + 1))
         c.append(
-            (3.0 * big_r * conv + 2.0 * big_h * c[n] + (big_p if n == 0 else 0.0))
+            (3.0 * r_scaled * conv + 2.0 * h_scaled * c[n] + (p_scaled if n == 0 else 0.0))
             / ((n + 2) * (n + 1))
         )
     # root test |c_n|^(-1/n) (biased high by a small common factor of the c_n) and ratio test
@@ -119,14 +121,14 @@ def _jacobi_orbit(
         if dist < fwd:
             fwd, what = dist, name
         bwd = min(bwd, _event_distance(parity, q0, f0, k, False))
-    big_r, big_h, big_p, k1 = pars
-    coef, s_t = _taylor(big_r, big_h, big_p, k1)
+    r_scaled, h_scaled, p_scaled, slope_scaled = pars
+    coef, s_t = _taylor(r_scaled, h_scaled, p_scaled, slope_scaled)
     return Orbit(
         kind=kind,
-        big_r=big_r,
-        big_h=big_h,
-        big_p=big_p,
-        k1=k1,
+        r_scaled=r_scaled,
+        h_scaled=h_scaled,
+        p_scaled=p_scaled,
+        slope_scaled=slope_scaled,
         base=base_root.x,
         scale=scale,
         m=m,
@@ -145,56 +147,69 @@ def _jacobi_orbit(
 
 
 def _elementary(kind: Kind, pars: tuple[float, float, float, float]) -> Orbit:
-    big_r, big_h, big_p, k1 = pars
+    r_scaled, h_scaled, p_scaled, slope_scaled = pars
     fwd, bwd = math.inf, -math.inf
     what: Singularity = "none"
-    if kind in ("parabolic", "rational") and k1 != 0.0:
-        # parabolic: x = (1 + k1 s / 2)^2 vanishes, rational: x = (1 - k1 s / 2)^-2 blows up
-        at = (-2.0 if kind == "parabolic" else 2.0) / k1
+    if kind in ("parabolic", "rational") and slope_scaled != 0.0:
+        # with k = slope_scaled: parabolic x = (1 + k s / 2)^2 vanishes, rational
+        # x = (1 - k s / 2)^-2 blows up
+        at = (-2.0 if kind == "parabolic" else 2.0) / slope_scaled
         if at > 0.0:
             fwd, what = at, ("zero" if kind == "parabolic" else "blow-up")
         else:
             bwd = at
-    return Orbit(kind, big_r, big_h, big_p, k1, s_forward=fwd, s_backward=bwd, singularity=what)
+    return Orbit(
+        kind,
+        r_scaled,
+        h_scaled,
+        p_scaled,
+        slope_scaled,
+        s_forward=fwd,
+        s_backward=bwd,
+        singularity=what,
+    )
 
 
-def build_orbit(big_r: float, big_p: float, k1: float) -> Orbit:
-    """Classify the motion of ``x'^2 = 2R x^3 + 2H x^2 + 2P x`` through ``x = 1``, ``x' = k1``."""
-    c0 = 0.5 * k1 * k1  # Q(1) exactly: Q(x) = R x^2 + H x + P, f = 2 x Q
-    big_h = c0 - big_r - big_p
-    b = big_r + c0 - big_p  # Q'(1)
-    pars = (big_r, big_h, big_p, k1)
-    rising = k1 > 0.0 or (k1 == 0.0 and b > 0.0)
+def build_orbit(r_scaled: float, p_scaled: float, slope_scaled: float) -> Orbit:
+    """Classify the motion of ``x'^2 = 2R x^3 + 2H x^2 + 2P x`` through ``x = 1``, ``x' = k``.
+
+    ``R, P, k`` are ``r_scaled, p_scaled, slope_scaled`` (see :class:`Orbit`).
+    """
+    c0 = 0.5 * slope_scaled * slope_scaled  # Q(1) exactly: Q(x) = R x^2 + H x + P, f = 2 x Q
+    h_scaled = c0 - r_scaled - p_scaled
+    b = r_scaled + c0 - p_scaled  # Q'(1)
+    pars = (r_scaled, h_scaled, p_scaled, slope_scaled)
+    rising = slope_scaled > 0.0 or (slope_scaled == 0.0 and b > 0.0)
     if c0 == 0.0 and b == 0.0:
         return _elementary("constant", pars)
-    if abs(big_r) < _R_ZERO:
-        big_r = 0.0
-        pars = (0.0, big_h, big_p, k1)
-        if big_h == 0.0:
+    if abs(r_scaled) < _R_ZERO:
+        r_scaled = 0.0
+        pars = (0.0, h_scaled, p_scaled, slope_scaled)
+        if h_scaled == 0.0:
             return _elementary("parabolic", pars)
-        xr = -big_p / big_h
+        xr = -p_scaled / h_scaled
         root = Root.at_xi(-c0 / b) if abs(-c0 / b) < abs(xr) else Root.at_x(xr)
-        if big_h < 0.0:  # oscillation between 0 and -P/H >= 1
-            return _bounded_sn2(ZERO_ROOT, root, None, 0.0, -0.5 * big_h, rising, pars)
-        if big_p == 0.0:
+        if h_scaled < 0.0:  # oscillation between 0 and -P/H >= 1
+            return _bounded_sn2(ZERO_ROOT, root, None, 0.0, -0.5 * h_scaled, rising, pars)
+        if p_scaled == 0.0:
             return _elementary("exponential", pars)
         lo, hi = sorted([ZERO_ROOT, root], key=functools.cmp_to_key(root_cmp))
         scale = root_diff(hi, lo)
         t2 = -hi.xi / scale  # sinh^2(x0); tanh^2 = t2 / (1 + t2), sech^2 = 1 / (1 + t2)
         init = (t2 / (1.0 + t2), 1.0 / (1.0 + t2), 1.0 / (1.0 + t2))
-        omega2 = 0.5 * big_h
+        omega2 = 0.5 * h_scaled
         return _jacobi_orbit("unbounded-sinh2", hi, scale, 1.0, 0.0, omega2, init, rising, pars)
-    d_x = big_h * big_h - 4.0 * big_r * big_p
-    d_xi = b * b - 4.0 * big_r * c0
-    err_x = big_h * big_h + 4.0 * abs(big_r * big_p)
-    err_xi = b * b + 4.0 * abs(big_r * c0)
+    d_x = h_scaled * h_scaled - 4.0 * r_scaled * p_scaled
+    d_xi = b * b - 4.0 * r_scaled * c0
+    err_x = h_scaled * h_scaled + 4.0 * abs(r_scaled * p_scaled)
+    err_xi = b * b + 4.0 * abs(r_scaled * c0)
     disc = d_x if err_x <= err_xi else d_xi
-    if big_r < 0.0:
+    if r_scaled < 0.0:
         disc = max(disc, 0.0)  # exactly: d_xi >= 0 when R < 0 <= c0
     if disc < 0.0:
-        return _complex_pair(big_r, big_h, big_p, disc, rising, pars)
+        return _complex_pair(r_scaled, h_scaled, p_scaled, disc, rising, pars)
     roots = sorted(
-        [ZERO_ROOT, *quadratic_roots(big_r, big_h, big_p, b, c0, disc)],
+        [ZERO_ROOT, *quadratic_roots(r_scaled, h_scaled, p_scaled, b, c0, disc)],
         key=functools.cmp_to_key(root_cmp),
     )
     below = [u for u in roots if u.xi < 0.0 or (u.xi == 0.0 and b > 0.0)]
@@ -203,33 +218,35 @@ def build_orbit(big_r: float, big_p: float, k1: float) -> Orbit:
     if above:
         top = above[0]
         rest = [u for u in roots if u is not a and u is not top]
-        if big_r > 0.0:
-            return _bounded_sn2(a, top, rest[0], big_r, 0.0, rising, pars)
+        if r_scaled > 0.0:
+            return _bounded_sn2(a, top, rest[0], r_scaled, 0.0, rising, pars)
         e_out = rest[0]
         scale = root_diff(top, a)
         span = root_diff(top, e_out)
         m, m1 = scale / span, root_diff(a, e_out) / span
         c2 = -a.xi / scale  # cn^2(x0) = (1 - a) / (b - a)
         init = (top.xi / scale, c2, m1 + m * c2)
-        omega2 = -0.5 * big_r * span
+        omega2 = -0.5 * r_scaled * span
         return _jacobi_orbit("bounded-cn2", a, scale, m, m1, omega2, init, rising, pars)
-    if big_r <= 0.0:  # pragma: no cover - f(1) >= 0 forbids it
+    if r_scaled <= 0.0:  # pragma: no cover - f(1) >= 0 forbids it
         raise AssertionError("unbounded motion with r <= 0")
     e2, e3 = below[-2], below[-3]
     scale = root_diff(a, e3)
-    if scale == 0.0:  # triple root at 0: x = (1 - k1 s / 2)^-2
+    if scale == 0.0:  # triple root at 0: x = (1 - slope_scaled s / 2)^-2
         return _elementary("rational", pars)
     m, m1 = root_diff(e2, e3) / scale, root_diff(a, e2) / scale
     y = -a.xi / scale  # cs^2(x0)
     init = (1.0 / (1.0 + y), y / (1.0 + y), (y + m1) / (1.0 + y))
-    return _jacobi_orbit("unbounded-cs2", a, scale, m, m1, 0.5 * big_r * scale, init, rising, pars)
+    return _jacobi_orbit(
+        "unbounded-cs2", a, scale, m, m1, 0.5 * r_scaled * scale, init, rising, pars
+    )
 
 
 def _bounded_sn2(
     a: Root,
     top: Root,
     e_out: Root | None,
-    big_r: float,
+    r_scaled: float,
     omega2_r0: float,
     rising: bool,
     pars: tuple[float, float, float, float],
@@ -240,29 +257,29 @@ def _bounded_sn2(
         m, m1, omega2 = 0.0, 1.0, omega2_r0
     else:
         span = root_diff(e_out, a)
-        m, m1, omega2 = scale / span, root_diff(e_out, top) / span, 0.5 * big_r * span
+        m, m1, omega2 = scale / span, root_diff(e_out, top) / span, 0.5 * r_scaled * span
     c2 = top.xi / scale  # sn^2(x0) = (1 - a) / (b - a)
     init = (-a.xi / scale, c2, m1 + m * c2)
     return _jacobi_orbit("bounded-sn2", a, scale, m, m1, omega2, init, rising, pars)
 
 
 def _complex_pair(
-    big_r: float,
-    big_h: float,
-    big_p: float,
+    r_scaled: float,
+    h_scaled: float,
+    p_scaled: float,
     disc: float,
     rising: bool,
     pars: tuple[float, float, float, float],
 ) -> Orbit:
     """``x = A cs^2 nd^2`` about the pole; ``0`` the only real root, ``A = sqrt(P / R)``."""
-    g = 2.0 * math.sqrt(big_r * big_p)
-    if big_h > 0.0:
-        m = -disc / ((g + big_h) * 2.0 * g)
-        m1 = (g + big_h) / (2.0 * g)
+    g = 2.0 * math.sqrt(r_scaled * p_scaled)
+    if h_scaled > 0.0:
+        m = -disc / ((g + h_scaled) * 2.0 * g)
+        m1 = (g + h_scaled) / (2.0 * g)
     else:
-        m1 = -disc / ((g - big_h) * 2.0 * g)
-        m = (g - big_h) / (2.0 * g)
-    amp = math.sqrt(big_p / big_r)
+        m1 = -disc / ((g - h_scaled) * 2.0 * g)
+        m = (g - h_scaled) / (2.0 * g)
+    amp = math.sqrt(p_scaled / r_scaled)
     y = 1.0 / amp  # cs^2 nd^2 (x0)
     root = math.sqrt((1.0 - y) ** 2 + 4.0 * m1 * y)
     s2 = 2.0 / ((1.0 + y) + root)

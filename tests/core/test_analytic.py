@@ -168,7 +168,7 @@ def test_local_law_matches_the_true_rate_to_second_order() -> None:
     from core.analytic import _local_law
 
     problem = compile_model(seed_scenario())
-    law, axis = _local_law(problem, 0.0, problem.parts(np.eye(3)), "liouville")
+    law, axis = _local_law(problem, 0.0, problem.earth_parts_seen_from(np.eye(3)), "liouville")
     ref = core.predict(seed_scenario(), np.array([0.0, 1.0, 2.0, 4.0, 8.0, 16.0]), "numerical")
     along = ref.omega_platform_rad_s @ axis  # nu0', nu0'' are the components along the axis
     nu, _ = law.nu_theta(ref.t_s)
@@ -338,7 +338,7 @@ def _histories() -> dict[str, core.AccelerationHistory | None]:
 @pytest.mark.parametrize("order", [2, 3])
 def test_plain_float_jet_matches_the_numpy_jet(kind: str, order: int) -> None:
     """The loop's jet (closed-form turn terms, Taylor-mode polynomial) against
-    Problem.omega_jet (generic recursion, multivariate expansion), at random attitudes."""
+    CompiledModel.omega_jet (generic recursion, multivariate expansion), at random attitudes."""
     from scipy.spatial.transform import Rotation
 
     from core.analytic import _Model
@@ -351,10 +351,10 @@ def test_plain_float_jet_matches_the_numpy_jet(kind: str, order: int) -> None:
         q_wxyz = (float(q[3]), float(q[0]), float(q[1]), float(q[2]))
         e = quat_dcm_plain(q_wxyz)
         t = float(rng.uniform(0.0, 99.0))
-        parts = problem.parts(np.array(e).reshape(3, 3))
+        parts = problem.earth_parts_seen_from(np.array(e).reshape(3, 3))
         expected = problem.omega_jet(t, parts, order)
         u = model.frame(e)
-        jet = np.array(model.omega_jet(model.b_taylor(t, order, u, parts), order))
+        jet = np.array(model.omega_jet(model.specific_force_p0_taylor(t, order, u, parts), order))
         scale = np.abs(expected).max(axis=1, keepdims=True)
         np.testing.assert_allclose(jet / scale, expected / scale, rtol=0, atol=1e-14)
 
@@ -378,7 +378,7 @@ def _bench_day() -> tuple[core.PlatformModel, np.ndarray]:
     return model, np.arange(0.0, 86400.0 + 1.0, 60.0)
 
 
-def _dense_miss(problem: core.model.Problem, sol: core.DriftSolution, per: int) -> float:
+def _dense_miss(problem: core.model.CompiledModel, sol: core.DriftSolution, per: int) -> float:
     """Largest miss of the paper's check, at the propagated attitude, on ``per`` points inside
     every interval (the numpy grid check of core.analytic, independent of the point check)."""
     from core.analytic import _Check, _local_law
@@ -389,10 +389,12 @@ def _dense_miss(problem: core.model.Problem, sol: core.DriftSolution, per: int) 
     for iv in sol.intervals:
         if iv.t_end_s > iv.t_start_s:
             e = quat_dcm(q)
-            law, axis = _local_law(problem, iv.t_start_s, problem.parts(e), "liouville")
+            law, axis = _local_law(
+                problem, iv.t_start_s, problem.earth_parts_seen_from(e), "liouville"
+            )
             np.testing.assert_allclose(axis, iv.axis, rtol=0, atol=1e-12)
             t = np.linspace(iv.t_start_s, iv.t_end_s, per)[1:]
-            check = _Check(problem, iv.t_start_s, problem.parts(e), axis, law)
+            check = _Check(problem, iv.t_start_s, problem.earth_parts_seen_from(e), axis, law)
             worst = max(worst, float(np.max(check.miss(t))))
         rot = quat_from_axis_angle(iv.axis[None], np.array([iv.rotation_angle_rad]))[0]
         q = quat_mul(q, rot)
@@ -433,8 +435,8 @@ def test_the_miss_stays_within_the_tolerance_inside_every_interval(
     q = np.array([1.0, 0.0, 0.0, 0.0])
     for iv in sol.intervals[:3]:
         e = quat_dcm(q)
-        law, axis = _local_law(problem, iv.t_start_s, problem.parts(e), "liouville")
-        miss = _Check(problem, iv.t_start_s, problem.parts(e), axis, law).miss(
+        law, axis = _local_law(problem, iv.t_start_s, problem.earth_parts_seen_from(e), "liouville")
+        miss = _Check(problem, iv.t_start_s, problem.earth_parts_seen_from(e), axis, law).miss(
             np.array([iv.t_end_s])
         )[0]
         if iv.end_reason == "tolerance":

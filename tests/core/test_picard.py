@@ -251,7 +251,7 @@ def test_pure_bias_at_zero_earth_rate_is_exact() -> None:
 
 
 def test_node_forces_match_the_model() -> None:
-    """The solver's own evaluation of b at window nodes equals Problem.b (interior nodes)."""
+    """The solver's own evaluation of b at window nodes equals CompiledModel.b (interior nodes)."""
     t_h = np.linspace(0.0, 100.0, 11)
     a = np.stack([np.sin(t_h), np.cos(t_h / 3.0), -G + 0.1 * t_h], axis=1)
     for kind in ("linear", "cubic", "previous"):
@@ -261,12 +261,14 @@ def test_node_forces_match_the_model() -> None:
         x = core.picard._basis(7).x
         t = lo[:, None] + (x[None, :] + 1.0) * (0.5 * (hi - lo))[:, None]
         inner = t[:, 1:-1]
-        got = core.picard._force_at_nodes(problem, lo, hi, t, problem.n_parts)
+        got = core.picard._force_at_nodes(problem, lo, hi, t, problem.earth_parts)
         got = got.reshape(3, 20, 7)[:, :, 1:-1].reshape(3, -1).T
-        np.testing.assert_allclose(got, problem.b(inner.ravel()), rtol=1e-14, atol=1e-14 * G)
+        np.testing.assert_allclose(
+            got, problem.specific_force_p0(inner.ravel()), rtol=1e-14, atol=1e-14 * G
+        )
         at = core.picard._force_at_times(problem, np.linspace(0.0, 100.0, 57))
         np.testing.assert_allclose(
-            at, problem.b(np.linspace(0.0, 100.0, 57)), rtol=1e-14, atol=1e-14 * G
+            at, problem.specific_force_p0(np.linspace(0.0, 100.0, 57)), rtol=1e-14, atol=1e-14 * G
         )
 
 

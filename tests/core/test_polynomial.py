@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 from numpy.polynomial import polynomial as npoly
 
 from core.errors import InputError
-from core.polynomial import compile_polynomial
+from core.polynomial import compile_polynomial, compose_jet
 from core.types import DriftPolynomial
 
 POWERS = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 1, 0], [0, 0, 2], [2, 1, 3]])
@@ -68,7 +68,7 @@ def test_jet_is_the_taylor_series_of_the_composition(seed: int, order: int) -> N
     s = np.cos(np.pi * (np.arange(degree + 1) + 0.5) / (degree + 1)) * 0.5  # Chebyshev nodes
     path = np.stack([npoly.polyval(s, f_jet[:, j]) for j in range(3)], axis=1)
     values = poly(path)
-    jet = poly.jet(f_jet)
+    jet = compose_jet(poly.expansion(f_jet[0], order), f_jet)  # as CompiledModel.omega_jet
     for j in range(3):
         exact = npoly.polyfit(s, values[:, j], degree)[: order + 1]
         # Fitting a degree <= 18 polynomial on 19 Chebyshev nodes of [-0.5, 0.5] is well
