@@ -56,14 +56,14 @@ def _interval(iv: core.Interval) -> Interval:
     return Interval.model_construct(
         t_start_s=float(iv.t_start_s),
         t_end_s=float(iv.t_end_s),
-        branch=iv.branch,  # type: ignore[arg-type]
+        branch=iv.branch,
         c0=float(iv.c0),
         c1=_optional(iv.c1),
         c2=_optional(iv.c2),
         axis=[float(c) for c in iv.axis],
         rotation_angle_rad=float(iv.rotation_angle_rad),
         nu0_rad_s=float(iv.nu0_rad_s),
-        end_reason=iv.end_reason,  # type: ignore[arg-type]
+        end_reason=iv.end_reason,
         elliptic=elliptic,
     )
 

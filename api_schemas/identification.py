@@ -26,7 +26,6 @@ from pydantic import (
     Discriminator,
     Field,
     Tag,
-    ValidationError,
     field_validator,
 )
 
@@ -35,13 +34,12 @@ from api_schemas.cache_key import DOCUMENT_VERSION, cache_key
 from api_schemas.errors import FieldError, InvalidRequest
 from api_schemas.limits import Limits
 from api_schemas.request import (
-    LIMITS_CONTEXT_KEY,
     AccelerationHistory,
     Attitude,
     Site,
-    _duplicate_key,
+    parse_document,
 )
-from api_schemas.to_core import MAX_HISTORY_TIME_S, MAX_SPECIFIC_FORCE_M_S2, output_grid
+from api_schemas.to_core import history_to_core, output_grid
 from api_schemas.units import (
     M_S2_PER_ACCELERATION_UNIT,
     RAD_S_PER_RATE_UNIT,
@@ -406,32 +404,13 @@ class TestPlan(BaseModel):
 # Parsing and conversion
 
 
-def _parse(body: bytes, model: type[_Common], limits: Limits) -> Any:
-    try:
-        data = orjson.loads(body)
-    except orjson.JSONDecodeError as exc:
-        raise InvalidRequest.at(("body",), f"invalid JSON: {exc}", "json_invalid") from None
-    duplicate = _duplicate_key(body, data)
-    if duplicate is not None:
-        path, key = duplicate
-        raise InvalidRequest.at(
-            ("body", *path, key[:64]), "this key is given more than once", "duplicate_key"
-        )
-    if not isinstance(data, dict):
-        raise InvalidRequest.at(("body",), "the body must be a JSON object", "model_type")
-    try:
-        return model.model_validate(data, context={LIMITS_CONTEXT_KEY: limits})
-    except ValidationError as exc:
-        raise InvalidRequest.from_validation_error(exc) from None
-
-
 def parse_identification_request(body: bytes, limits: Limits) -> IdentificationRequest:
-    req: IdentificationRequest = _parse(body, IdentificationRequest, limits)
+    req: IdentificationRequest = parse_document(body, IdentificationRequest, limits)
     return req
 
 
 def parse_test_plan_request(body: bytes, limits: Limits) -> TestPlanRequest:
-    req: TestPlanRequest = _parse(body, TestPlanRequest, limits)
+    req: TestPlanRequest = parse_document(body, TestPlanRequest, limits)
     return req
 
 
@@ -468,47 +447,6 @@ def _attitude(att: Attitude, loc: tuple[str | int, ...], notes: list[str]) -> Fl
         return np.asarray(core.dcm_from_quaternion(q / norm), dtype=np.float64)
     yaw, pitch, roll = np.radians([att.yaw_deg, att.pitch_deg, att.roll_deg])
     return np.asarray(core.dcm_from_ypr(float(yaw), float(pitch), float(roll)), dtype=np.float64)
-
-
-def _history(
-    acc: AccelerationHistory | None, t_end: float, loc: tuple[str | int, ...]
-) -> core.AccelerationHistory | None:
-    if acc is None:
-        return None
-    n = len(acc.t_s)
-    for name in ("a_n", "a_e", "a_d"):
-        if len(getattr(acc, name)) != n:
-            raise InvalidRequest.at(
-                (*loc, name),
-                f"has {len(getattr(acc, name))} samples but t_s has {n}",
-                "length_mismatch",
-            )
-    t = np.asarray(acc.t_s, dtype=np.float64)
-    if np.abs(t).max() > MAX_HISTORY_TIME_S:
-        raise InvalidRequest.at(
-            (*loc, "t_s"), f"times beyond +-{MAX_HISTORY_TIME_S:g} s", "out_of_range"
-        )
-    bad = np.flatnonzero(np.diff(t) <= 0.0)
-    if bad.size:
-        raise InvalidRequest.at(
-            (*loc, "t_s", int(bad[0]) + 1), "times must be strictly increasing", "not_increasing"
-        )
-    if t[0] > 0.0 or t[-1] < t_end:
-        raise InvalidRequest.at(
-            (*loc, "t_s"),
-            f"the history spans [{t[0]:.9g}, {t[-1]:.9g}] s but must cover the readings "
-            f"[0, {t_end:.9g}] s",
-            "history_coverage",
-        )
-    f = np.column_stack([acc.a_n, acc.a_e, acc.a_d]).astype(np.float64)
-    f *= M_S2_PER_ACCELERATION_UNIT[acc.unit]
-    if np.abs(f).max() > MAX_SPECIFIC_FORCE_M_S2:
-        raise InvalidRequest.at(
-            loc, f"specific force beyond +-{MAX_SPECIFIC_FORCE_M_S2:g} m/s^2", "out_of_range"
-        )
-    return core.AccelerationHistory(
-        t_s=t, specific_force_ned_m_s2=f, interpolation=acc.interpolation
-    )
 
 
 def _times(t_list: list[float], loc: tuple[str | int, ...], limits: Limits) -> FloatArray:
@@ -672,7 +610,9 @@ def to_core_identification(
                     "out_of_range",
                 )
             att = _attitude(e.attitude, (*loc, "attitude"), notes)
-            hist = _history(e.acceleration, float(t[-1]), (*loc, "acceleration"))
+            hist = history_to_core(
+                e.acceleration, float(t[-1]), (*loc, "acceleration"), "the readings"
+            )
             exp = ci.BenchExperiment(
                 e.name, att, t, _sigma(e.measurements.sigma_rad, t.size), phi, hist
             )
@@ -735,7 +675,9 @@ def to_core_identification(
             for axis in pe.measurements.axes or list(_AXES):
                 read[:, _AXES.index(axis)] = True
             att = _attitude(pe.attitude, (*loc, "attitude"), notes)
-            hist = _history(pe.acceleration, float(t[-1]), (*loc, "acceleration"))
+            hist = history_to_core(
+                pe.acceleration, float(t[-1]), (*loc, "acceleration"), "the readings"
+            )
             exp = ci.BenchExperiment(
                 pe.name, att, t, _sigma(pe.measurements.sigma_rad, t.size), None, hist, read
             )

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import json
 import re
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, Literal, TypeVar
 
 import numpy as np
 import orjson
@@ -36,6 +36,7 @@ from api_schemas.units import AccelerationUnit, RateUnit
 from core import EARTH_RATE_RAD_S
 
 __all__ = [
+    "parse_document",
     "Site",
     "Attitude",
     "DriftTerm",
@@ -53,6 +54,7 @@ QUATERNION_NORM_TOLERANCE = 1e-3
 """A hand-typed 4-digit unit quaternion has a norm within about 1e-4 of 1: accepted, normalized,
 and said so in the response's ``notes``. Farther from 1 it is more likely a wrong quaternion."""
 LIMITS_CONTEXT_KEY = "limits"
+M = TypeVar("M", bound=BaseModel)
 
 
 def _limits(info: ValidationInfo) -> Limits:
@@ -486,7 +488,12 @@ def _path_to_duplicate(tree: Any, key: str) -> tuple[str | int, ...]:
 
 
 def parse_prediction_request(body: bytes, limits: Limits) -> PredictionRequest:
-    """Decode and validate a request body.
+    """Decode and validate a prediction request body (see :func:`parse_document`)."""
+    return parse_document(body, PredictionRequest, limits)
+
+
+def parse_document(body: bytes, model: type[M], limits: Limits) -> M:
+    """Decode and validate a request body as ``model`` (every POST of the contract).
 
     Raises
     ------
@@ -508,7 +515,7 @@ def parse_prediction_request(body: bytes, limits: Limits) -> PredictionRequest:
     if not isinstance(data, dict):
         raise InvalidRequest.at(("body",), "the body must be a JSON object", "model_type")
     try:
-        return PredictionRequest.model_validate(data, context={LIMITS_CONTEXT_KEY: limits})
+        return model.model_validate(data, context={LIMITS_CONTEXT_KEY: limits})
     except ValidationError as exc:
         invalid = InvalidRequest.from_validation_error(exc)
         errors = [FieldError(_untagged(e.loc), e.msg, e.type) for e in invalid.errors]

@@ -18,7 +18,12 @@ import core
 from api_schemas.cache_key import DOCUMENT_VERSION, cache_key
 from api_schemas.errors import InvalidRequest
 from api_schemas.limits import Limits
-from api_schemas.request import OUTPUT_SERIES, PredictionRequest, StoredAccelerationHistory
+from api_schemas.request import (
+    OUTPUT_SERIES,
+    AccelerationHistory,
+    PredictionRequest,
+    StoredAccelerationHistory,
+)
 from api_schemas.units import M_S2_PER_ACCELERATION_UNIT, RAD_S_PER_RATE_UNIT
 from core.types import Method, Representation, SolverName
 
@@ -28,9 +33,10 @@ __all__ = [
     "output_grid",
     "MAX_SPECIFIC_FORCE_M_S2",
     "GRID_END_RTOL",
+    "history_to_core",
 ]
 
-MAX_SPECIFIC_FORCE_M_S2 = core.history.MAX_SPECIFIC_FORCE_M_S2
+MAX_SPECIFIC_FORCE_M_S2 = core.model.history.MAX_SPECIFIC_FORCE_M_S2
 """Largest specific-force component of a history, m/s^2 (1000 g: beyond any bench); the core's
 bound, which it also applies to the cubic interpolant between samples."""
 MAX_HISTORY_TIME_S = 1.0e9
@@ -195,10 +201,22 @@ def _drift(req: PredictionRequest) -> core.DriftPolynomial:
 
 
 def _history(req: PredictionRequest, t_out: FloatArray) -> core.AccelerationHistory | None:
-    acc = req.acceleration
+    return history_to_core(
+        req.acceleration, float(t_out[-1]), ("body", "acceleration"), "the output span"
+    )
+
+
+def history_to_core(
+    acc: AccelerationHistory | StoredAccelerationHistory | None,
+    t_end_s: float,
+    loc: tuple[str | int, ...],
+    span: str,
+) -> core.AccelerationHistory | None:
+    """An acceleration history in SI, checked: equal lengths, times in range and strictly
+    increasing, covering ``[0, t_end_s]`` (``span`` names what must be covered in the message),
+    specific force within bounds. ``loc`` is the history's path in the request."""
     if acc is None:
         return None
-    loc = ("body", "acceleration")
     if isinstance(acc, StoredAccelerationHistory):
         # The web layer replaces a history id it holds by its samples before parsing.
         raise InvalidRequest.at(
@@ -225,11 +243,11 @@ def _history(req: PredictionRequest, t_out: FloatArray) -> core.AccelerationHist
         raise InvalidRequest.at(
             (*loc, "t_s", bad), "times must be strictly increasing", "not_increasing"
         )
-    if t[0] > 0.0 or t[-1] < t_out[-1]:
+    if t[0] > 0.0 or t[-1] < t_end_s:
         raise InvalidRequest.at(
             (*loc, "t_s"),
-            f"the history spans [{t[0]:.9g}, {t[-1]:.9g}] s but must cover the output span "
-            f"[0, {t_out[-1]:.9g}] s",
+            f"the history spans [{t[0]:.9g}, {t[-1]:.9g}] s but must cover {span} "
+            f"[0, {t_end_s:.9g}] s",
             "history_coverage",
         )
     f = np.column_stack([acc.a_n, acc.a_e, acc.a_d]).astype(np.float64)
