@@ -38,7 +38,7 @@ def _nginx_directives(name: str) -> list[str]:
 
 def test_services_and_their_wiring(compose: dict[str, Any]) -> None:
     services = compose["services"]
-    assert set(services) == {"redis", "proxy", *REPLICAS}
+    assert set(services) == {"redis", "proxy", "worker", *REPLICAS}
     for name in REPLICAS:
         replica = services[name]
         assert replica["build"] == "."
