@@ -26,10 +26,10 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import core  # noqa: E402
-import core.analytic as analytic  # noqa: E402
+import core.methods.analytic.propagation as analytic  # noqa: E402
 from core.examples import seed_scenario  # noqa: E402
-from core.model import compile_model  # noqa: E402
-from core.reference import solve_reference  # noqa: E402
+from core.methods.reference import solve_reference  # noqa: E402
+from core.model.compiled import compile_model  # noqa: E402
 
 DEG_H = math.pi / 180.0 / 3600.0  # rad/s per deg/h
 G = 9.80665

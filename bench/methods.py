@@ -5,7 +5,7 @@ method (the default ``auto``, and ``analytic``, ``picard``, ``numerical``), each
 nudged by 1e-9 deg so that no answer comes from the cache. Each is timed from send to the last
 byte received (best of ``--repeat``). The denominator is a plain ``scipy.integrate.solve_ivp``
 (DOP853, rtol 1e-12, atol 1e-16) of the same model, in this process, in the same run: the
-reference solver of ``core.reference`` called directly. It prints, per case and method, the
+reference solver of ``core.methods.reference`` called directly. It prints, per case and method, the
 whole-request time, its ratio to that solve, the method the service used, and its maximum
 projection deviation from the numerical answer (relative to max nu).
 
@@ -142,12 +142,12 @@ def _start(port: int) -> subprocess.Popen[bytes]:
 
 def _scipy_solve_s(request: dict[str, Any], repeat: int) -> tuple[float, core.DriftSolution]:
     req = to_core_request(parse_prediction_request(orjson.dumps(request), Limits()), Limits())
-    problem = core.model.compile_model(req.model)
+    problem = core.model.compiled.compile_model(req.model)
     best = math.inf
     sol = None
     for _ in range(repeat):
         start = time.perf_counter()
-        sol = core.reference.solve_reference(problem, req.t_s, rtol=1e-12, atol=1e-16)
+        sol = core.methods.reference.solve_reference(problem, req.t_s, rtol=1e-12, atol=1e-16)
         best = min(best, time.perf_counter() - start)
     assert sol is not None
     return best, sol

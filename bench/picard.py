@@ -26,9 +26,9 @@ import numpy as np
 
 import core
 from core.examples import seed_scenario
-from core.model import CompiledModel, compile_model
-from core.picard import solve_picard
-from core.reference import solve_reference
+from core.methods.picard import solve_picard
+from core.methods.reference import solve_reference
+from core.model.compiled import CompiledModel, compile_model
 
 DEG_H = np.pi / 180.0 / 3600.0  # rad/s per deg/h
 G0 = core.STANDARD_GRAVITY_M_S2

@@ -20,11 +20,16 @@ Typical use from a bench script::
     cmp = core.compare(model, t)                 # both, with deviations and cost ratios
 """
 
-from core.cost import WorkEstimate, choose_method, estimate_work
-from core.earth import EARTH_RATE_RAD_S, STANDARD_GRAVITY_M_S2, normal_gravity
 from core.errors import GyrodriftError, InputError, WorkLimitError
-from core.frames import dcm_from_quaternion, dcm_from_ypr, quaternion_from_dcm, rotvec_from_dcm
-from core.solve import METHODS, MODEL_VERSION, compare, predict, relative_rotation_angle
+from core.methods.cost import WorkEstimate, choose_method, estimate_work
+from core.methods.solve import METHODS, MODEL_VERSION, compare, predict, relative_rotation_angle
+from core.model.earth import EARTH_RATE_RAD_S, STANDARD_GRAVITY_M_S2, normal_gravity
+from core.model.frames import (
+    dcm_from_quaternion,
+    dcm_from_ypr,
+    quaternion_from_dcm,
+    rotvec_from_dcm,
+)
 from core.types import (
     AccelerationHistory,
     Comparison,

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from core.frames import dcm_from_ypr
+from core.model.frames import dcm_from_ypr
 from core.types import DriftPolynomial, PlatformModel, Site
 
 __all__ = ["seed_scenario"]

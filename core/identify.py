@@ -17,7 +17,7 @@ Method
 2. **Gauss-Newton on the exact model**, guarded by step halving (a step that raises chi-square
    is halved, Levenberg-Marquardt's safeguard without its damping parameter, which this mildly
    nonlinear problem never needed in the tests). The forward model is
-   :func:`core.picard.solve_picard` (exact to ~1e-12) sampled at every quadrature node.
+   :func:`core.methods.picard.solve_picard` (exact to ~1e-12) sampled at every quadrature node.
 3. **Jacobian from the variational equations** along the current drift attitude ``E(t)``:
    with ``E -> E (I + [d theta x])``, ``d theta' = M dK + (G [f x] - [omega x]) d theta``,
    ``M = d omega / dK`` (monomials at ``f = E^T b``), ``G = dP/df``, and the output
@@ -58,10 +58,10 @@ from numpy.typing import NDArray
 
 from core.arrays import BoolArray, FloatArray
 from core.errors import InputError, WorkLimitError
-from core.frames import skew
-from core.model import CompiledModel, compile_model
-from core.picard import solve_picard
-from core.polynomial import compile_polynomial
+from core.methods.picard import solve_picard
+from core.model.compiled import CompiledModel, compile_model
+from core.model.frames import skew
+from core.model.polynomial import compile_polynomial
 from core.types import AccelerationHistory, DriftPolynomial, PlatformModel, Site
 
 __all__ = [

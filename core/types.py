@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from core.arrays import FloatArray
-from core.earth import EARTH_RATE_RAD_S
+from core.model.earth import EARTH_RATE_RAD_S
 
 __all__ = [
     "Interpolation",

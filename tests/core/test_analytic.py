@@ -7,7 +7,7 @@ import pytest
 
 import core
 from core.examples import seed_scenario
-from core.model import compile_model
+from core.model.compiled import compile_model
 
 from .conftest import bias_model
 
@@ -165,7 +165,7 @@ def test_moving_histories_stay_within_tolerance(kind: str) -> None:
 
 def test_local_law_matches_the_true_rate_to_second_order() -> None:
     """Taylor check of the matched coefficients: |nu_true - nu_law| = O(tau^3) at small tau."""
-    from core.analytic import _local_law
+    from core.methods.analytic.propagation import _local_law
 
     problem = compile_model(seed_scenario())
     law, axis = _local_law(problem, 0.0, problem.earth_parts_seen_from(np.eye(3)), "liouville")
@@ -289,11 +289,11 @@ def test_bad_options_are_rejected_up_front(options: dict[str, float], parameter:
 
 
 def test_work_budgets_stop_runaway_runs(monkeypatch: pytest.MonkeyPatch) -> None:
-    import core.analytic
-    import core.reference
+    import core.methods.analytic.propagation
+    import core.methods.reference
 
-    monkeypatch.setattr(core.analytic, "MAX_INTERVALS", 5)
-    monkeypatch.setattr(core.reference, "MAX_RHS_EVALUATIONS", 50)
+    monkeypatch.setattr(core.methods.analytic.propagation, "MAX_INTERVALS", 5)
+    monkeypatch.setattr(core.methods.reference, "MAX_RHS_EVALUATIONS", 50)
     t = np.linspace(0.0, 1e4, 11)
     for method in ("analytic", "numerical"):
         with pytest.raises(core.WorkLimitError):
@@ -341,8 +341,8 @@ def test_plain_float_jet_matches_the_numpy_jet(kind: str, order: int) -> None:
     CompiledModel.omega_jet (generic recursion, multivariate expansion), at random attitudes."""
     from scipy.spatial.transform import Rotation
 
-    from core.analytic import _Model
-    from core.frames import quat_dcm_plain
+    from core.methods.analytic.propagation import _Model
+    from core.model.frames import quat_dcm_plain
 
     problem = compile_model(_strong_drift_model(_histories()[kind]))
     model = _Model(problem)
@@ -378,11 +378,13 @@ def _bench_day() -> tuple[core.PlatformModel, np.ndarray]:
     return model, np.arange(0.0, 86400.0 + 1.0, 60.0)
 
 
-def _dense_miss(problem: core.model.CompiledModel, sol: core.DriftSolution, per: int) -> float:
+def _dense_miss(
+    problem: core.model.compiled.CompiledModel, sol: core.DriftSolution, per: int
+) -> float:
     """Largest miss of the paper's check, at the propagated attitude, on ``per`` points inside
-    every interval (the numpy grid check of core.analytic, independent of the point check)."""
-    from core.analytic import _Check, _local_law
-    from core.frames import quat_dcm, quat_from_axis_angle, quat_mul
+    every interval (the numpy grid check of the propagation, independent of the point check)."""
+    from core.methods.analytic.propagation import _Check, _local_law
+    from core.model.frames import quat_dcm, quat_from_axis_angle, quat_mul
 
     worst = 0.0
     q = np.array([1.0, 0.0, 0.0, 0.0])
@@ -412,7 +414,7 @@ def test_the_miss_stays_within_the_tolerance_inside_every_interval(
     """The lean end finding checks a few points per interval; on 200 points inside each, the
     miss never exceeds the tolerance (no excursion slipped between checks), and intervals
     ending on the tolerance end within the slack of it (they are not needlessly short)."""
-    from core.analytic import _END_SLACK
+    from core.methods.analytic.propagation import _END_SLACK
 
     if case == "bench day":
         model, t = _bench_day()
@@ -429,8 +431,8 @@ def test_the_miss_stays_within_the_tolerance_inside_every_interval(
         assert sol.stats["checks"] <= 1.1 * len(sol.intervals)
     ends = [iv for iv in sol.intervals if iv.end_reason == "tolerance"]
     assert ends
-    from core.analytic import _Check, _local_law
-    from core.frames import quat_dcm
+    from core.methods.analytic.propagation import _Check, _local_law
+    from core.model.frames import quat_dcm
 
     q = np.array([1.0, 0.0, 0.0, 0.0])
     for iv in sol.intervals[:3]:
@@ -441,19 +443,21 @@ def test_the_miss_stays_within_the_tolerance_inside_every_interval(
         )[0]
         if iv.end_reason == "tolerance":
             assert (1 - _END_SLACK) * tolerance * 0.999 <= miss <= tolerance
-        q = core.frames.quat_mul(
+        q = core.model.frames.quat_mul(
             q,
-            core.frames.quat_from_axis_angle(iv.axis[None], np.array([iv.rotation_angle_rad]))[0],
+            core.model.frames.quat_from_axis_angle(
+                iv.axis[None], np.array([iv.rotation_angle_rad])
+            )[0],
         )
 
 
 def test_both_samplers_give_the_same_series(monkeypatch: pytest.MonkeyPatch) -> None:
     """The blocked per-interval sampler against the one vectorized across intervals."""
-    import core.analytic
+    import core.methods.analytic.propagation
 
     t = np.linspace(0.0, 1e4, 1001)
     blocked = core.predict(seed_scenario(), t, tolerance=3e-3)
-    monkeypatch.setattr(core.analytic, "_PER_INTERVAL_LIMIT", 0)
+    monkeypatch.setattr(core.methods.analytic.propagation, "_PER_INTERVAL_LIMIT", 0)
     across = core.predict(seed_scenario(), t, tolerance=3e-3)
     for name in ("nu_rad_s", "omega_platform_rad_s", "omega_inertial_rad_s", "drift_angle_rad"):
         a, b = getattr(blocked, name), getattr(across, name)
@@ -499,7 +503,7 @@ def test_concurrent_runs_share_no_workspace() -> None:
     compiled problem give the same answers as one run alone."""
     from concurrent.futures import ThreadPoolExecutor
 
-    from core.analytic import solve_analytic
+    from core.methods.analytic.propagation import solve_analytic
 
     problem = compile_model(seed_scenario())
     t = np.linspace(0.0, 1e4, 201)

@@ -1,4 +1,5 @@
-"""Eq. (7) in closed form (core.elliptic) against numerical integration, quadrature and eq. (8)."""
+"""Eq. (7) in closed form (core.methods.analytic.elliptic) against numerical integration,
+quadrature and eq. (8)."""
 
 from __future__ import annotations
 
@@ -11,8 +12,8 @@ from hypothesis import strategies as st
 from scipy.integrate import quad, solve_ivp
 from scipy.special import ellipk
 
-from core.elliptic import EllipticSolution, identify_coefficients, solve_elliptic
 from core.errors import InputError
+from core.methods.analytic.elliptic import EllipticSolution, identify_coefficients, solve_elliptic
 
 NU0 = 2.07e-6  # rad/s, MODEL.md section 5
 

@@ -17,7 +17,7 @@ from scipy.interpolate import CubicSpline
 
 import core
 from core.examples import seed_scenario
-from core.history import MAX_SPECIFIC_FORCE_M_S2, compile_history, cubic_extrema
+from core.model.history import MAX_SPECIFIC_FORCE_M_S2, compile_history, cubic_extrema
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -138,9 +138,9 @@ def test_a_drift_independent_of_the_force_is_one_exact_interval() -> None:
 def test_the_check_budget_raises_a_work_limit_naming_picard(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
-    import core.analytic
+    import core.methods.analytic.propagation
 
-    monkeypatch.setattr(core.analytic, "MAX_CHECKS_EVALUATED", 1000)
+    monkeypatch.setattr(core.methods.analytic.propagation, "MAX_CHECKS_EVALUATED", 1000)
     with pytest.raises(core.WorkLimitError, match="use method 'picard'") as err:
         core.predict(seed_scenario(), np.linspace(0.0, 1e4, 11), tolerance=1e-4)
     assert err.value.parameter == "tolerance"
@@ -176,8 +176,8 @@ def test_tiny_check_step_stays_bounded() -> None:
 
 
 def test_unknown_representation_is_refused_by_the_solver() -> None:
-    from core.analytic import solve_analytic
-    from core.model import compile_model
+    from core.methods.analytic.propagation import solve_analytic
+    from core.model.compiled import compile_model
 
     problem = compile_model(seed_scenario())
     with pytest.raises(core.InputError) as err:

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from core.errors import InputError
-from core.history import compile_history
+from core.model.history import compile_history
 from core.types import AccelerationHistory
 
 T = np.array([0.0, 10.0, 20.0, 30.0])

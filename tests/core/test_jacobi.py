@@ -1,4 +1,5 @@
-"""core.elliptic.jacobi against ``scipy.special.ellipj`` (Cephes), where Cephes is accurate.
+"""The Jacobi functions of core.methods.analytic.elliptic.jacobi against ``scipy.special.ellipj``
+(Cephes), where Cephes is accurate.
 
 Cephes runs the descending Landen/AGM recursion on ``m`` and returns ``sn = sin(phi)``,
 ``cn = cos(phi)``, ``dn = cos(phi) / cos(phi_1 - phi)`` of the amplitude ``phi``. On our range
@@ -21,7 +22,7 @@ import numpy as np
 import pytest
 from scipy.special import ellipj, ellipk, ellipkm1
 
-from core.elliptic.jacobi import complete_k, jacobi_at
+from core.methods.analytic.elliptic.jacobi import complete_k, jacobi_at
 
 ACCURATE_M = [0.0, 1e-300, 1e-12, 1e-3, 0.1, 0.3, 0.5, 0.5 + 1e-9, 0.7, 0.9, 0.99]
 NEAR_ONE_M1 = [1e-3, 1e-4, 1e-6, 1e-8, 1e-10, 1e-12, 1e-14]

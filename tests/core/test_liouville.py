@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy.integrate import quad, solve_ivp
 
-from core.liouville import (
+from core.methods.analytic.liouville import (
     liouville_branch,
     liouville_nu_theta,
     liouville_s_S,
@@ -109,7 +109,7 @@ def test_paper_constants_reproduce_nu(branch: str, dy0: float, c0: float) -> Non
 
 def test_no_precision_lost_across_the_series_switch(monkeypatch: pytest.MonkeyPatch) -> None:
     """Series and cosh/cos evaluations agree where they hand over (|q tau^2| = 0.1)."""
-    import core.liouville as lv
+    import core.methods.analytic.liouville as lv
 
     for c0 in (-1.0e1, 1.0e1):
         alpha = 1.0e-3
@@ -167,7 +167,7 @@ def _random_laws(count: int, seed: int) -> list[tuple[float, float, float, float
 def test_scalar_and_in_place_forms_match_the_array_form() -> None:
     """The analytic loop's plain-float law and the in-place sampler against the array form:
     a few ulps (2e-15 relative where the in-place form takes cos/sin instead of the series)."""
-    from core.liouville import (
+    from core.methods.analytic.liouville import (
         liouville_branch_scalar,
         liouville_nu_theta_into,
         liouville_nu_theta_scalar,

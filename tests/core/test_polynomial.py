@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 from numpy.polynomial import polynomial as npoly
 
 from core.errors import InputError
-from core.polynomial import compile_polynomial, compose_jet
+from core.model.polynomial import compile_polynomial, compose_jet
 from core.types import DriftPolynomial
 
 POWERS = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 1, 0], [0, 0, 2], [2, 1, 3]])

@@ -353,7 +353,7 @@ def liouville_nu_theta_into(
 
 @dataclass(frozen=True, slots=True)
 class LiouvilleLaw:
-    """Eq. (8) through ``nu(0) = nu0``: a :class:`core.rate_law.RateLaw`."""
+    """Eq. (8) through ``nu(0) = nu0``: a :class:`core.methods.analytic.rate_law.RateLaw`."""
 
     nu0: float
     half_log_slope: float  # alpha = y0' / 2 = nu0' / (2 nu0) of the formulas above, 1/s

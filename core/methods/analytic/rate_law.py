@@ -12,8 +12,8 @@ __all__ = ["RateLaw"]
 class RateLaw(Protocol):
     """``nu(tau)`` and ``theta(tau) = integral_0^tau nu`` on one interval, ``tau = t - t_k``.
 
-    Implemented by :class:`core.liouville.LiouvilleLaw` (eq. 8) and
-    :class:`core.elliptic.EllipticSolution` (eq. 7).
+    Implemented by :class:`core.methods.analytic.liouville.LiouvilleLaw` (eq. 8) and
+    :class:`core.methods.analytic.elliptic.EllipticSolution` (eq. 7).
     """
 
     def nu_theta(self, tau: FloatArray) -> tuple[FloatArray, FloatArray]:

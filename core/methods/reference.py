@@ -16,8 +16,8 @@ from scipy.integrate import solve_ivp
 
 from core.arrays import FloatArray
 from core.errors import GyrodriftError, WorkLimitError
-from core.frames import quat_apply, quat_apply_conj, quat_rotvec
-from core.model import CompiledModel, OutputSeries, chunks
+from core.model.compiled import CompiledModel, OutputSeries, chunks
+from core.model.frames import quat_apply, quat_apply_conj, quat_rotvec
 from core.types import DriftSolution
 
 __all__ = ["solve_reference"]

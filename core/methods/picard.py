@@ -52,7 +52,9 @@ from numpy.polynomial import chebyshev as cheb
 
 from core.arrays import FloatArray, IntArray
 from core.errors import InputError, WorkLimitError
-from core.frames import (
+from core.methods.reference import solve_reference
+from core.model.compiled import CompiledModel, OutputSeries, chunks
+from core.model.frames import (
     cross,
     quat_apply,
     quat_apply_conj,
@@ -61,8 +63,6 @@ from core.frames import (
     quat_mul,
     quat_rotvec,
 )
-from core.model import CompiledModel, OutputSeries, chunks
-from core.reference import solve_reference
 from core.types import DriftSolution
 
 __all__ = ["solve_picard", "MAX_NODES", "GROUP_NODES"]

@@ -29,9 +29,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from core.arrays import FloatArray
-from core.earth import earth_rate_ned, normal_gravity
-from core.frames import cross
-from core.polynomial import compile_polynomial
+from core.model.earth import earth_rate_ned, normal_gravity
+from core.model.frames import cross
+from core.model.polynomial import compile_polynomial
 from core.types import Method, PlatformModel, SolverName
 
 __all__ = ["WorkEstimate", "estimate_work", "choose_method", "AUTO_MAX_INTERVALS"]

@@ -61,6 +61,10 @@ much under a one-ulp change of its inputs (``m`` then depends on ``h^2 - 4 r p``
 free of blow-ups and zeros (negative ``tau`` runs the orbit backwards).
 """
 
-from core.elliptic.evaluation import EllipticSolution, identify_coefficients, solve_elliptic
+from core.methods.analytic.elliptic.evaluation import (
+    EllipticSolution,
+    identify_coefficients,
+    solve_elliptic,
+)
 
 __all__ = ["EllipticSolution", "identify_coefficients", "solve_elliptic"]

@@ -11,7 +11,7 @@ from numpy.typing import NDArray
 from scipy.special import elliprd
 
 from core.arrays import FloatArray
-from core.elliptic.jacobi import jacobi_at
+from core.methods.analytic.elliptic.jacobi import jacobi_at
 
 Kind = Literal[
     "bounded-sn2",
@@ -25,7 +25,7 @@ Kind = Literal[
     "constant",
 ]
 
-"""The kernel of an orbit (or its elementary degenerate form): see :mod:`core.elliptic`."""
+"""The kernel of an orbit, or its elementary degenerate form (table in the package docstring)."""
 
 
 def _rd(x: FloatArray, y: FloatArray | float, z: FloatArray | float) -> FloatArray:

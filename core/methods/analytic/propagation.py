@@ -1,8 +1,8 @@
 """The paper's analytic interval propagation (MODEL.md section 4).
 
 On each interval the rotation axis ``c`` is frozen (eq. 2) and ``nu = |omega|`` follows the
-closed form of ``y'' = c0 e^y`` (eq. 8, :mod:`core.liouville`) or, optionally, of eq. (7)
-(:mod:`core.elliptic`). The coefficients come from matching the true model's local
+closed form of ``y'' = c0 e^y`` (eq. 8, :mod:`.liouville`) or, optionally, of eq. (7)
+(:mod:`.elliptic`). The coefficients come from matching the true model's local
 derivatives at the interval start (the paper takes them from matrices of its reference [1],
 which we do not have). The interval ends where the paper's check ``omega_i / omega_j = const``
 fails at the user's tolerance, evaluated against the true drift rate at the propagated
@@ -34,24 +34,24 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from core.arrays import FloatArray
-from core.elliptic import EllipticSolution, identify_coefficients, solve_elliptic
 from core.errors import InputError, WorkLimitError
-from core.frames import (
+from core.methods.analytic.elliptic import EllipticSolution, identify_coefficients, solve_elliptic
+from core.methods.analytic.liouville import (
+    LiouvilleLaw,
+    liouville_branch_scalar,
+    liouville_nu_theta,
+    liouville_nu_theta_into,
+)
+from core.methods.analytic.rate_law import RateLaw
+from core.model.compiled import CompiledModel, OutputSeries, rotate_by_transpose
+from core.model.frames import (
     cross,
     quat_apply,
     quat_dcm_plain,
     quat_mul,
     quat_rotvec_in_place,
 )
-from core.liouville import (
-    LiouvilleLaw,
-    liouville_branch_scalar,
-    liouville_nu_theta,
-    liouville_nu_theta_into,
-)
-from core.model import CompiledModel, OutputSeries, rotate_by_transpose
-from core.polynomial import PlainPolynomial, PlainSeries
-from core.rate_law import RateLaw
+from core.model.polynomial import PlainPolynomial, PlainSeries
 from core.types import Branch, DriftSolution, EndReason, Interval, Representation
 
 __all__ = ["solve_analytic", "MAX_INTERVALS", "MAX_CHECKS_EVALUATED"]
@@ -197,7 +197,7 @@ class _Model:
 
     def omega_jet(self, bk: list[Vec], order: int) -> list[Vec]:
         """Taylor coefficients of the true drift rate from those of ``e_k^T b`` (as
-        :meth:`core.model.CompiledModel.omega_jet`, in plain floats)."""
+        :meth:`core.model.compiled.CompiledModel.omega_jet`, in plain floats)."""
         # R = e_k^T E = I + R_1 s + R_2 s^2 + ..., R' = R [omega x]; with [w x]^T v = -w x v
         # the terms R_m^T b_{n-m} that f_n = sum_m R_m^T b_{n-m} needs are, written out,
         #   R_1^T v = -w0 x v,   R_2^T v = (w0 x (w0 x v) - w1 x v) / 2,

@@ -11,12 +11,12 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.spatial.transform import Rotation
 
-from core.analytic import solve_analytic
 from core.arrays import FloatArray
-from core.cost import choose_method
 from core.errors import InputError
-from core.model import CompiledModel, compile_model
-from core.reference import solve_reference
+from core.methods.analytic.propagation import solve_analytic
+from core.methods.cost import choose_method
+from core.methods.reference import solve_reference
+from core.model.compiled import CompiledModel, compile_model
 from core.types import (
     Comparison,
     DriftSolution,
@@ -78,7 +78,7 @@ def _numerical(problem: CompiledModel, t: FloatArray, o: _Options) -> DriftSolut
 
 
 def _picard(problem: CompiledModel, t: FloatArray, o: _Options) -> DriftSolution:
-    from core.picard import solve_picard
+    from core.methods.picard import solve_picard
 
     return solve_picard(problem, t)
 
@@ -89,7 +89,7 @@ METHODS: dict[str, Callable[[CompiledModel, FloatArray, _Options], DriftSolution
     "picard": _picard,
 }
 """Every solver, by name (as scipy's ``solve_ivp`` keeps its ``METHODS``); ``auto`` is not a
-solver but a choice among them, made by :func:`core.cost.choose_method`."""
+solver but a choice among them, made by :func:`core.methods.cost.choose_method`."""
 
 REPRESENTATIONS = ("liouville", "elliptic", "auto")
 
@@ -156,7 +156,7 @@ def predict(
         ``analytic``: the paper's closed-form interval propagation; ``numerical``: the reference
         integration of the true model (DOP853); ``picard``: Chebyshev-Picard iteration of the
         true model over the whole horizon (exact, fast); ``auto``: the cheapest of ``analytic``
-        and ``picard`` that meets ``tolerance`` (:func:`core.cost.choose_method`). The
+        and ``picard`` that meets ``tolerance`` (:func:`core.methods.cost.choose_method`). The
         solution's ``method`` names the solver that ran.
     tolerance : float
         Analytic: an interval ends where ``|omega_true - c nu| > tolerance |omega_true|``.

@@ -10,9 +10,15 @@ from typing import Literal
 
 from scipy.special import elliprf
 
-from core.elliptic.jacobi import complete_k
-from core.elliptic.kernels import Kind, complete_i0
-from core.elliptic.roots import ZERO_ROOT, Root, quadratic_roots, root_cmp, root_diff
+from core.methods.analytic.elliptic.jacobi import complete_k
+from core.methods.analytic.elliptic.kernels import Kind, complete_i0
+from core.methods.analytic.elliptic.roots import (
+    ZERO_ROOT,
+    Root,
+    quadratic_roots,
+    root_cmp,
+    root_diff,
+)
 
 Singularity = Literal["blow-up", "zero", "none"]
 

@@ -1,5 +1,5 @@
 """Evaluation of ``nu(tau)`` and ``theta(tau)`` on a classified orbit, and the public
-:class:`EllipticSolution` built by :func:`solve_elliptic` (see :mod:`core.elliptic`)."""
+:class:`EllipticSolution` built by :func:`solve_elliptic` (the method: the package docstring)."""
 
 from __future__ import annotations
 
@@ -10,9 +10,9 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from core.arrays import FloatArray
-from core.elliptic.kernels import Kind, kernel
-from core.elliptic.orbit import Orbit, Singularity, build_orbit
 from core.errors import InputError
+from core.methods.analytic.elliptic.kernels import Kind, kernel
+from core.methods.analytic.elliptic.orbit import Orbit, Singularity, build_orbit
 
 __all__ = ["EllipticSolution", "identify_coefficients", "solve_elliptic"]
 
@@ -183,7 +183,7 @@ class EllipticSolution:
 
     @property
     def tau_singular(self) -> float:
-        """:attr:`tau_singular_s` (the name of :class:`core.rate_law.RateLaw`)."""
+        """:attr:`tau_singular_s` (the name of :class:`core.methods.analytic.rate_law.RateLaw`)."""
         return self.tau_singular_s
 
     def nu_theta(self, tau: ArrayLike) -> tuple[FloatArray, FloatArray]:

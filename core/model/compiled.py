@@ -14,11 +14,11 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from core.arrays import FloatArray
-from core.earth import earth_rate_ned, normal_gravity
 from core.errors import InputError
-from core.frames import cross, skew
-from core.history import History, compile_history, static_history
-from core.polynomial import CompiledPolynomial, compile_polynomial, compose_jet
+from core.model.earth import earth_rate_ned, normal_gravity
+from core.model.frames import cross, skew
+from core.model.history import History, compile_history, static_history
+from core.model.polynomial import CompiledPolynomial, compile_polynomial, compose_jet
 from core.types import DriftSolution, Interval, PlatformModel
 
 __all__ = ["CompiledModel", "compile_model", "rotate_by_transpose", "chunks", "OutputSeries"]
