@@ -165,7 +165,7 @@ def test_moving_histories_stay_within_tolerance(kind: str) -> None:
 
 def test_local_law_matches_the_true_rate_to_second_order() -> None:
     """Taylor check of the matched coefficients: |nu_true - nu_law| = O(tau^3) at small tau."""
-    from core.methods.analytic.propagation import _local_law
+    from core.methods.analytic.local_law import _local_law
 
     problem = compile_model(seed_scenario())
     law, axis = _local_law(problem, 0.0, problem.earth_parts_seen_from(np.eye(3)), "liouville")
@@ -341,7 +341,7 @@ def test_plain_float_jet_matches_the_numpy_jet(kind: str, order: int) -> None:
     CompiledModel.omega_jet (generic recursion, multivariate expansion), at random attitudes."""
     from scipy.spatial.transform import Rotation
 
-    from core.methods.analytic.propagation import _Model
+    from core.methods.analytic.local_law import _Model
     from core.model.frames import quat_dcm_plain
 
     problem = compile_model(_strong_drift_model(_histories()[kind]))
@@ -383,7 +383,8 @@ def _dense_miss(
 ) -> float:
     """Largest miss of the paper's check, at the propagated attitude, on ``per`` points inside
     every interval (the numpy grid check of the propagation, independent of the point check)."""
-    from core.methods.analytic.propagation import _Check, _local_law
+    from core.methods.analytic.checks import _Check
+    from core.methods.analytic.local_law import _local_law
     from core.model.frames import quat_dcm, quat_from_axis_angle, quat_mul
 
     worst = 0.0
@@ -414,7 +415,7 @@ def test_the_miss_stays_within_the_tolerance_inside_every_interval(
     """The lean end finding checks a few points per interval; on 200 points inside each, the
     miss never exceeds the tolerance (no excursion slipped between checks), and intervals
     ending on the tolerance end within the slack of it (they are not needlessly short)."""
-    from core.methods.analytic.propagation import _END_SLACK
+    from core.methods.analytic.lean_end import _END_SLACK
 
     if case == "bench day":
         model, t = _bench_day()
@@ -431,7 +432,8 @@ def test_the_miss_stays_within_the_tolerance_inside_every_interval(
         assert sol.stats["checks"] <= 1.1 * len(sol.intervals)
     ends = [iv for iv in sol.intervals if iv.end_reason == "tolerance"]
     assert ends
-    from core.methods.analytic.propagation import _Check, _local_law
+    from core.methods.analytic.checks import _Check
+    from core.methods.analytic.local_law import _local_law
     from core.model.frames import quat_dcm
 
     q = np.array([1.0, 0.0, 0.0, 0.0])
@@ -453,11 +455,11 @@ def test_the_miss_stays_within_the_tolerance_inside_every_interval(
 
 def test_both_samplers_give_the_same_series(monkeypatch: pytest.MonkeyPatch) -> None:
     """The blocked per-interval sampler against the one vectorized across intervals."""
-    import core.methods.analytic.propagation
+    import core.methods.analytic.sampling
 
     t = np.linspace(0.0, 1e4, 1001)
     blocked = core.predict(seed_scenario(), t, tolerance=3e-3)
-    monkeypatch.setattr(core.methods.analytic.propagation, "_PER_INTERVAL_LIMIT", 0)
+    monkeypatch.setattr(core.methods.analytic.sampling, "_PER_INTERVAL_LIMIT", 0)
     across = core.predict(seed_scenario(), t, tolerance=3e-3)
     for name in ("nu_rad_s", "omega_platform_rad_s", "omega_inertial_rad_s", "drift_angle_rad"):
         a, b = getattr(blocked, name), getattr(across, name)

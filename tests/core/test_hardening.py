@@ -138,9 +138,9 @@ def test_a_drift_independent_of_the_force_is_one_exact_interval() -> None:
 def test_the_check_budget_raises_a_work_limit_naming_picard(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
-    import core.methods.analytic.propagation
+    import core.methods.analytic.checks
 
-    monkeypatch.setattr(core.methods.analytic.propagation, "MAX_CHECKS_EVALUATED", 1000)
+    monkeypatch.setattr(core.methods.analytic.checks, "MAX_CHECKS_EVALUATED", 1000)
     with pytest.raises(core.WorkLimitError, match="use method 'picard'") as err:
         core.predict(seed_scenario(), np.linspace(0.0, 1e4, 11), tolerance=1e-4)
     assert err.value.parameter == "tolerance"
