@@ -67,3 +67,20 @@ def test_no_module_imports_the_core_and_the_contract_namesake_under_one_name() -
             if both:
                 clashes[str(path.relative_to(ROOT))] = sorted(both)
     assert not clashes, f"core and api_schemas names imported under one name: {clashes}"
+
+
+MAX_CORE_MODULE_LINES = 450
+# Modules still over the limit, each with the ceiling it may not grow past (to be split).
+OVERSIZED_CORE_MODULES = {"core/methods/picard.py": 790, "core/identify.py": 960}
+
+
+def test_no_core_module_is_over_about_450_lines() -> None:
+    too_long = {}
+    for path in sorted((ROOT / "core").rglob("*.py")):
+        name = str(path.relative_to(ROOT))
+        n = len(path.read_text().splitlines())
+        if n > OVERSIZED_CORE_MODULES.get(name, MAX_CORE_MODULE_LINES):
+            too_long[name] = n
+    assert not too_long, f"core modules over {MAX_CORE_MODULE_LINES} lines: {too_long}"
+    stale = {name for name in OVERSIZED_CORE_MODULES if not (ROOT / name).exists()}
+    assert not stale, f"allowances for modules that no longer exist: {stale}"
