@@ -16,6 +16,9 @@ import numpy as np
 import pytest
 
 import core
+import core.methods.picard.basis
+import core.methods.picard.forcing
+import core.methods.picard.iteration
 import core.methods.picard.solver
 from core.examples import seed_scenario
 from core.methods.picard import solve_picard
@@ -214,7 +217,7 @@ def test_large_total_drift_is_solved_by_groups() -> None:
 
 def test_groups_that_do_not_contract_are_split(monkeypatch: pytest.MonkeyPatch) -> None:
     # one group turning ~7 rad
-    monkeypatch.setattr(core.methods.picard.solver, "MAX_GROUP_TURN", 1e3)
+    monkeypatch.setattr(core.methods.picard.iteration, "MAX_GROUP_TURN", 1e3)
     sol = check_against_reference(_large_drift(), np.linspace(0.0, 200.0, 201))
     assert sol.stats["restarts"] > 0 and sol.stats["fallback"] == 0.0
 
@@ -222,7 +225,7 @@ def test_groups_that_do_not_contract_are_split(monkeypatch: pytest.MonkeyPatch) 
 def test_falls_back_to_the_reference_when_restarts_run_out(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
-    monkeypatch.setattr(core.methods.picard.solver, "MAX_GROUP_TURN", 1e3)
+    monkeypatch.setattr(core.methods.picard.iteration, "MAX_GROUP_TURN", 1e3)
     monkeypatch.setattr(core.methods.picard.solver, "MAX_RESTARTS", 0)
     sol = check_against_reference(_large_drift(), np.linspace(0.0, 200.0, 201), 1e-15)
     assert sol.method == "picard" and sol.stats["fallback"] == 1.0 and sol.stats["nfev"] > 0
@@ -230,8 +233,8 @@ def test_falls_back_to_the_reference_when_restarts_run_out(
 
 def test_unresolved_windows_are_refined(monkeypatch: pytest.MonkeyPatch) -> None:
     # far too long windows
-    monkeypatch.setattr(core.methods.picard.solver, "PHASE_PER_WINDOW", 50.0)
-    monkeypatch.setattr(core.methods.picard.solver, "MAX_NODES_PER_WINDOW", 8)
+    monkeypatch.setattr(core.methods.picard.forcing, "PHASE_PER_WINDOW", 50.0)
+    monkeypatch.setattr(core.methods.picard.forcing, "MAX_NODES_PER_WINDOW", 8)
     sol = check_against_reference(seed_scenario(), np.linspace(0.0, 1e5, 101))
     assert sol.stats["refinements"] > 0
 
@@ -260,21 +263,22 @@ def test_node_forces_match_the_model() -> None:
         problem = compile_model(with_history(t_h, a, kind))
         edges = np.linspace(0.0, 100.0, 21)
         lo, hi = edges[:-1], edges[1:]
-        x = core.methods.picard.solver._basis(7).x
+        x = core.methods.picard.basis._basis(7).x
         t = lo[:, None] + (x[None, :] + 1.0) * (0.5 * (hi - lo))[:, None]
         inner = t[:, 1:-1]
-        got = core.methods.picard.solver._force_at_nodes(problem, lo, hi, t, problem.earth_parts)
+        got = core.methods.picard.forcing._force_at_nodes(problem, lo, hi, t, problem.earth_parts)
         got = got.reshape(3, 20, 7)[:, :, 1:-1].reshape(3, -1).T
         np.testing.assert_allclose(
             got, problem.specific_force_p0(inner.ravel()), rtol=1e-14, atol=1e-14 * G
         )
-        at = core.methods.picard.solver._force_at_times(problem, np.linspace(0.0, 100.0, 57))
+        at = core.methods.picard.forcing._force_at_times(problem, np.linspace(0.0, 100.0, 57))
         np.testing.assert_allclose(
             at, problem.specific_force_p0(np.linspace(0.0, 100.0, 57)), rtol=1e-14, atol=1e-14 * G
         )
 
 
 def test_work_budget(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(core.methods.picard.forcing, "MAX_NODES", 100)
     monkeypatch.setattr(core.methods.picard.solver, "MAX_NODES", 100)
     t_h = np.linspace(0.0, 100.0, 101)
     a = np.stack([np.sin(t_h), 0 * t_h, -G + 0 * t_h], axis=1)

@@ -1,0 +1,185 @@
+"""The plan of windows over the horizon (where the history has pieces and how many nodes each
+window needs) and the specific force in initial platform axes at the nodes."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from core.arrays import FloatArray
+from core.errors import WorkLimitError
+from core.model.compiled import CompiledModel
+from core.model.frames import cross
+
+MAX_NODES = 12_000_000
+"""Budget of nodes over the horizon (windows times nodes per window, restarts included): about
+ten seconds of sweeps here. Beyond it the solver raises :class:`WorkLimitError`."""
+
+
+PHASE_PER_WINDOW = 1.0
+"""Largest phase (rad) of the integrand's content across one window (``omega_s h``)."""
+
+
+MIN_NODES = 5
+
+
+MAX_NODES_PER_WINDOW = 32
+
+
+def _degree(problem: CompiledModel) -> int:
+    poly = problem.polynomial
+    used = np.any(poly.coefficients != 0.0, axis=1)
+    return int(poly.powers[used].sum(axis=1).max()) if np.any(used) else 0
+
+
+def _rot_sensitivity(problem: CompiledModel, b: FloatArray) -> FloatArray:
+    """``max_e |d omega / d(rotation about e)|`` at specific forces ``b`` (finite differences)."""
+    eps = 1e-6
+    base = problem.polynomial(b)
+    out = np.zeros(b.shape[0])
+    for e in np.eye(3):
+        moved = problem.polynomial(b - eps * cross(np.broadcast_to(e, b.shape), b))
+        out = np.maximum(out, np.linalg.norm(moved - base, axis=1) / eps)
+    return out
+
+
+@dataclass
+class _Plan:
+    edges: FloatArray  # window edges over [0, t_end]
+    n: int  # nodes per window
+    rate_l: float  # estimated contraction rate L (1/s), global bound
+    nu_max: float
+
+
+def _plan(problem: CompiledModel, t_end: float) -> _Plan:
+    """Windows (cut at breaks, subdivided by content phase) and nodes per window."""
+    hist = problem.history
+    cuts = [np.array([0.0, t_end])]
+    breaks = hist.breaks_s
+    cuts.append(breaks[(breaks > 0.0) & (breaks < t_end)])
+    if hist.kind == "cubic":
+        cuts.append(hist.t_s[(hist.t_s > 0.0) & (hist.t_s < t_end)])
+    coarse = np.unique(np.concatenate(cuts))
+    # Rough bounds of the drift rate and of its sensitivity to the attitude, on the coarse
+    # edges (a subsample if there are many) and a uniform grid.
+    stride = max(1, coarse.size // 2000)
+    probe = np.union1d(coarse[::stride], np.linspace(0.0, t_end, 65))
+    b = problem.specific_force_p0(probe)
+    nu = np.linalg.norm(problem.polynomial(b), axis=1)
+    sens = _rot_sensitivity(problem, b)
+    nu_max = float(nu.max())
+    rate_l = float(np.max(0.5 * nu + sens))
+    d = max(_degree(problem), 1)
+    omega_s = d * (problem.rate_rad_s + 2.0 * nu_max) + 2.0 * rate_l
+    lengths = np.diff(coarse)
+    if omega_s > 0.0:
+        pieces = np.ceil(lengths * omega_s / PHASE_PER_WINDOW)
+        if float(pieces.sum()) > MAX_NODES:
+            raise WorkLimitError(
+                "t_s",
+                f"the horizon needs more than {MAX_NODES} Picard windows: shorten it or check"
+                " the drift magnitudes",
+            )
+        count = np.maximum(pieces.astype(np.int64), 1)
+    else:
+        count = np.ones(lengths.size, dtype=np.int64)
+    if np.all(count == 1):
+        edges = coarse
+    else:
+        seg = np.repeat(np.arange(lengths.size), count)
+        first = np.cumsum(count) - count
+        k = np.arange(seg.size) - first[seg]
+        edges = np.append(coarse[seg] + lengths[seg] * (k / count[seg]), t_end)
+        edges = np.unique(edges)
+    # Nodes: the integrand is a polynomial of degree p in t (history pieces) times a rotation
+    # turning by at most x = omega_s h / 2 over the half window: Chebyshev tail ~ (x/2)^m / m!.
+    k_hist = {"static": 0, "previous": 0, "linear": 1, "cubic": 3}[hist.kind]
+    p = _degree(problem) * k_hist
+    x = 0.5 * omega_s * float(np.max(np.diff(edges))) if edges.size > 1 else 0.0
+    m = 2
+    while m < MAX_NODES_PER_WINDOW and (0.5 * x) ** m / math.factorial(m) > 1e-14:
+        m += 1
+    n = int(min(max(p + m, MIN_NODES), MAX_NODES_PER_WINDOW))
+    return _Plan(edges, n, rate_l, nu_max)
+
+
+def _earth_turn(
+    problem: CompiledModel, a: FloatArray, t: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """``cos`` and ``sin`` of the Earth angle at the nodes ``t`` (w, n), flattened; by angle
+    addition from each window start when the windows are short (series to 1e-20)."""
+    rate = problem.rate_rad_s
+    d = rate * (t - a[:, None])
+    if d.size and float(np.abs(d).max()) <= 1e-3:
+        c0, s0 = np.cos(rate * a)[:, None], np.sin(rate * a)[:, None]
+        d2 = d * d
+        cd = 1.0 - d2 * (0.5 - d2 / 24.0)
+        sd = d * (1.0 - d2 * (1.0 / 6.0 - d2 / 120.0))
+        return (c0 * cd - s0 * sd).ravel(), (s0 * cd + c0 * sd).ravel()
+    angle = (rate * t).ravel()
+    return np.cos(angle), np.sin(angle)
+
+
+def _force_at_nodes(
+    problem: CompiledModel, a: FloatArray, bnd: FloatArray, t: FloatArray, parts: FloatArray
+) -> FloatArray:
+    """``E_g^T b`` at the nodes ``t`` (w, n) of windows ``[a, bnd]``, with
+    ``parts = problem.earth_parts_seen_from(E_g)``; each window lies inside one piece of the
+    history (a step history is held at its value at the window start).
+
+    Returns component-major ``(3, w * n)``.
+    """
+    hist = problem.history
+    cos, sin = _earth_turn(problem, a, t)
+    if hist.kind == "static":
+        u = parts @ hist.values[0]  # (3 parts, 3)
+        return np.asarray(u[0][:, None] + cos * u[1][:, None] + sin * u[2][:, None])
+    knots = hist.t_s
+    n = t.shape[1]
+    if hist.kind == "previous":
+        idx = np.clip(np.searchsorted(knots, a, side="right") - 1, 0, knots.size - 1)
+        acc = np.repeat(hist.values[idx].T, n, axis=1)  # (3, w * n)
+    else:
+        mid = 0.5 * (a + bnd)
+        seg = np.clip(np.searchsorted(knots, mid, side="right") - 1, 0, knots.size - 2)
+        d = t - knots[seg][:, None]  # (w, n)
+        if hist.kind == "linear":
+            v = hist.values
+            slope = ((v[seg + 1] - v[seg]) / (knots[seg + 1] - knots[seg])[:, None]).T
+            acc = (v[seg].T[:, :, None] + d * slope[:, :, None]).reshape(3, -1)
+        else:
+            assert hist.spline is not None
+            c = np.transpose(hist.spline.c[:, seg, :], (0, 2, 1))[..., None]  # (4, 3, w, 1)
+            acc = (((c[0] * d + c[1]) * d + c[2]) * d + c[3]).reshape(3, -1)
+    out = parts[0] @ acc
+    out += cos * (parts[1] @ acc)
+    out += sin * (parts[2] @ acc)
+    return np.asarray(out)
+
+
+def _force_at_times(problem: CompiledModel, t: FloatArray) -> FloatArray:
+    """``b(t)`` (m, 3) as :meth:`CompiledModel.b` (a step history takes the value after a jump at
+    ``t``), without copying the history's columns on every call."""
+    hist = problem.history
+    if hist.kind in ("static", "cubic"):
+        return problem.specific_force_p0(t)
+    knots = hist.t_s
+    v = hist.values
+    if hist.kind == "previous":
+        acc = v[np.clip(np.searchsorted(knots, t, side="right") - 1, 0, knots.size - 1)]
+    else:
+        seg = np.clip(np.searchsorted(knots, t, side="right") - 1, 0, knots.size - 2)
+        w = ((t - knots[seg]) / (knots[seg + 1] - knots[seg]))[:, None]
+        acc = v[seg] + w * (v[seg + 1] - v[seg])
+        acc = np.where(
+            (t >= knots[-1])[:, None], v[-1], np.where((t <= knots[0])[:, None], v[0], acc)
+        )
+    parts = problem.earth_parts
+    a = problem.rate_rad_s * t
+    return np.asarray(
+        acc @ parts[0].T
+        + np.cos(a)[:, None] * (acc @ parts[1].T)
+        + np.sin(a)[:, None] * (acc @ parts[2].T)
+    )
