@@ -71,7 +71,7 @@ def test_no_module_imports_the_core_and_the_contract_namesake_under_one_name() -
 
 MAX_CORE_MODULE_LINES = 450
 # Modules still over the limit, each with the ceiling it may not grow past (to be split).
-OVERSIZED_CORE_MODULES = {"core/identify.py": 960}
+OVERSIZED_CORE_MODULES = {"core/identify/estimate.py": 960}
 
 
 def test_no_core_module_is_over_about_450_lines() -> None:

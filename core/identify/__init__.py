@@ -1,0 +1,47 @@
+"""Identification of the drift coefficients from bench experiments (MODEL.md section 6): the
+problem and its results, the forward model, and the estimate (:mod:`.estimate`).
+"""
+
+from core.identify.estimate import (
+    HUBER_C,
+    MAX_FORWARD_SOLVES,
+    MAX_NODES,
+    RANK_RTOL,
+    BenchExperiment,
+    ExperimentResiduals,
+    Identification,
+    IdentificationProblem,
+    IdentificationTerm,
+    Observability,
+    RejectedPoint,
+    TestPlan,
+    design_matrix,
+    forward_drift_angles,
+    identify,
+    jacobian,
+    plan_test,
+    position_set,
+    readable_null_space,
+)
+
+__all__ = [
+    "IdentificationTerm",
+    "BenchExperiment",
+    "IdentificationProblem",
+    "Observability",
+    "ExperimentResiduals",
+    "RejectedPoint",
+    "Identification",
+    "TestPlan",
+    "identify",
+    "plan_test",
+    "forward_drift_angles",
+    "design_matrix",
+    "jacobian",
+    "readable_null_space",
+    "RANK_RTOL",
+    "MAX_NODES",
+    "MAX_FORWARD_SOLVES",
+    "HUBER_C",
+    "position_set",
+]
