@@ -70,8 +70,8 @@ def test_no_module_imports_the_core_and_the_contract_namesake_under_one_name() -
 
 
 MAX_CORE_MODULE_LINES = 450
-# Modules still over the limit, each with the ceiling it may not grow past (to be split).
-OVERSIZED_CORE_MODULES = {"core/identify/estimate.py": 960}
+# Modules allowed over the limit, each with the ceiling it may not grow past (none today).
+OVERSIZED_CORE_MODULES: dict[str, int] = {}
 
 
 def test_no_core_module_is_over_about_450_lines() -> None:

@@ -5,7 +5,15 @@ problem and its results, the forward model, and the estimate (:mod:`.estimate`).
 from core.identify.estimate import (
     HUBER_C,
     MAX_FORWARD_SOLVES,
-    MAX_NODES,
+    design_matrix,
+    forward_drift_angles,
+    identify,
+    jacobian,
+    plan_test,
+    readable_null_space,
+)
+from core.identify.positions import position_set
+from core.identify.problem import (
     RANK_RTOL,
     BenchExperiment,
     ExperimentResiduals,
@@ -15,14 +23,8 @@ from core.identify.estimate import (
     Observability,
     RejectedPoint,
     TestPlan,
-    design_matrix,
-    forward_drift_angles,
-    identify,
-    jacobian,
-    plan_test,
-    position_set,
-    readable_null_space,
 )
+from core.identify.quadrature import MAX_NODES
 
 __all__ = [
     "IdentificationTerm",

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 import core
-import core.identify.estimate
+import core.identify.forward
 from core import identify as ci
 
 DEG_H = math.pi / 180.0 / 3600.0
@@ -109,7 +109,7 @@ def test_variational_jacobian_matches_central_differences_of_the_forward_model()
     prob = bench(LINEAR5, 1)
     coefs = si(LINEAR5, TRUE5)
     jac = ci.jacobian(prob, coefs)
-    params = core.identify.estimate._parameters(prob.terms)
+    params = core.identify.forward._parameters(prob.terms)
     worst = 0.0
     for p in (0, 4, 8, 13):
         k, j = params[p]
