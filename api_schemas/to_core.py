@@ -25,6 +25,7 @@ from api_schemas.request import (
     StoredAccelerationHistory,
 )
 from api_schemas.units import M_S2_PER_ACCELERATION_UNIT, RAD_S_PER_RATE_UNIT
+from core.model.history import MAX_SPECIFIC_FORCE_M_S2
 from core.types import Method, Representation, SolverName
 
 __all__ = [
@@ -36,7 +37,6 @@ __all__ = [
     "history_to_core",
 ]
 
-MAX_SPECIFIC_FORCE_M_S2 = core.model.history.MAX_SPECIFIC_FORCE_M_S2
 """Largest specific-force component of a history, m/s^2 (1000 g: beyond any bench); the core's
 bound, which it also applies to the cubic interpolant between samples."""
 MAX_HISTORY_TIME_S = 1.0e9

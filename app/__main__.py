@@ -1,6 +1,6 @@
 """``python -m app``: serve ``app.main:app`` with host, port, workers, log level from settings,
 and the connection bounds (head and keep-alive timeouts, head size, connection cap) through
-``app.protocol.GuardedHttpToolsProtocol``. Plain ``uvicorn app.main:app`` lacks those bounds
+``app.http.protocol.GuardedHttpToolsProtocol``. Plain ``uvicorn app.main:app`` lacks those bounds
 (the body deadline and the 501 are the app's own, so they hold either way).
 
 With several workers, Prometheus metrics need a directory shared by them
@@ -20,8 +20,8 @@ from types import FrameType
 
 import uvicorn
 
+from app.http.protocol import ConnectionLimits, GuardedHttpToolsProtocol
 from app.logs import logging_config
-from app.protocol import ConnectionLimits, GuardedHttpToolsProtocol
 from app.settings import MULTIPROC_ENV, Settings
 
 # MULTIPROC_ENV is read by prometheus_client when it is first imported, in each worker: so it is

@@ -7,7 +7,7 @@ from typing import Annotated
 from fastapi import Depends
 from starlette.requests import Request
 
-from app.service import PredictionService
+from app.predictions import PredictionService
 
 __all__ = ["ServiceDep"]
 

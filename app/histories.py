@@ -32,7 +32,7 @@ from numpy.typing import NDArray
 from api_schemas import InvalidRequest
 from api_schemas.errors import FieldError
 from api_schemas.units import AccelerationUnit
-from app.cache import TieredCache
+from app.cache.tiered import TieredCache
 
 __all__ = [
     "ParsedHistory",

@@ -30,10 +30,10 @@ from api_schemas.identification import (
     parse_test_plan_request,
     to_core_identification,
 )
-from app.body import ReceivedBody
-from app.cache import CacheHit, Layer, SingleFlight
-from app.compute import ComputeFailure
-from app.service import LOOP_PARSE_BYTES, PredictionService
+from app.cache.tiered import CacheHit, Layer, SingleFlight
+from app.compute.tasks import ComputeFailure
+from app.http.body import ReceivedBody
+from app.predictions import LOOP_PARSE_BYTES, PredictionService
 from core import identify as ci
 
 __all__ = [

@@ -10,20 +10,20 @@ from fastapi import FastAPI
 from starlette.middleware.cors import CORSMiddleware
 
 from api_schemas import DOCUMENT_VERSION
-from app.cache import LruByteCache, TieredCache
-from app.errors import install_error_handlers
+from app.cache.redis import RedisByteCache
+from app.cache.tiered import LruByteCache, TieredCache
+from app.compute.pool import AdmissionPolicy, WorkPool
+from app.http.errors import install_error_handlers
+from app.http.middleware import REQUEST_ID_HEADER, RequestFraming, RequestObservation
+from app.http.openapi import API_DESCRIPTION, build_openapi
+from app.http.security import ApiKeys
 from app.jobs.service import JobService
 from app.logs import configure_logging
 from app.metrics import mark_process_dead
-from app.middleware import REQUEST_ID_HEADER, RequestFraming, RequestObservation
-from app.openapi import API_DESCRIPTION, build_openapi
-from app.routers import health, histories, identifications, metrics, pages, plots, predictions
-from app.routers import jobs as job_routes
-from app.security import ApiKeys
-from app.service import PredictionService
+from app.predictions import PredictionService
+from app.routes import health, histories, identifications, metrics, pages, plots, predictions
+from app.routes import jobs as job_routes
 from app.settings import Settings
-from app.shared_cache import RedisByteCache
-from app.workers import AdmissionPolicy, WorkPool
 
 __all__ = ["create_app", "app"]
 
@@ -94,7 +94,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         description=API_DESCRIPTION,
         lifespan=lifespan,
         separate_input_output_schemas=False,
-        docs_url=None,  # served by app.routers.pages without a CDN
+        docs_url=None,  # served by app.routes.pages without a CDN
         redoc_url=None,
     )
     app.state.settings = settings

@@ -17,7 +17,7 @@ import sys
 import orjson
 
 from api_schemas import InvalidRequest
-from app.compute import ComputeFailure
+from app.compute.tasks import ComputeFailure
 from app.jobs import work
 from app.jobs.engine import CHUNK_TASK, QUEUE, SINGLE_TASK, make_celery
 from app.jobs.store import RedisJobStore

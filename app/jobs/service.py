@@ -3,7 +3,7 @@
 Two back ends run the work:
 
 - ``CeleryBackend`` (``GYRODRIFT_REDIS_URL`` set): the web process only validates, stores the job
-  in Redis and sends messages; ``python -m app.worker`` processes compute. A web replica never
+  in Redis and sends messages; ``python -m app.worker`` processes tasks. A web replica never
   computes a job, so its event loop and compute pool stay free for /healthz and predictions.
 - ``EmbeddedBackend`` (no Redis): an asyncio task per job runs its work in the web process's own
   compute pool (``WorkPool``), a few chunks at a time, with the state in memory; ``make serve``
@@ -28,13 +28,13 @@ from pydantic import ValidationError
 
 from api_schemas import FieldError, InvalidRequest, Limits
 from api_schemas.jobs import TERMINAL_STATUSES, JobKind, JobRequest
-from app import compute
+from app.compute import tasks
 from app.jobs import work
 from app.jobs.engine import CHUNK_TASK, QUEUE, SINGLE_TASK, make_celery, task_id
 from app.jobs.store import JobStore, MemoryJobStore, RedisJobStore
 from app.jobs.sweep import SweepPlan, build_plan, chunk_bounds, compute_chunk, plan_from_json
 from app.metrics import JOB_DURATION, JOB_QUEUE_DEPTH, JOBS_BY_STATUS
-from app.service import PredictionService
+from app.predictions import PredictionService
 from app.settings import Settings
 
 __all__ = ["JobService", "job_document", "JobGone"]
@@ -292,7 +292,7 @@ class JobService:
         body = orjson.dumps(request)
         try:
             if kind == "prediction":
-                compute.prepare(body, self.limits)
+                tasks.prepare(body, self.limits)
             else:
                 from app import identifications
 

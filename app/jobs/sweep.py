@@ -30,7 +30,7 @@ from api_schemas import FieldError, InvalidRequest, Limits
 from api_schemas.jobs import SweepRequest
 from api_schemas.request import parse_prediction_request
 from api_schemas.to_core import CoreRequest, to_core_request
-from app.compute import contract_errors
+from app.compute.tasks import contract_errors
 
 __all__ = [
     "SweepPlan",

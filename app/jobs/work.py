@@ -19,7 +19,7 @@ import orjson
 
 from api_schemas import PROBLEM_TYPES, InvalidRequest, Limits
 from api_schemas.jobs import JobKind
-from app import compute
+from app.compute import tasks
 from app.jobs.store import JobStore
 from app.jobs.sweep import SweepPlan, assemble, compute_chunk, plan_from_json
 
@@ -57,7 +57,7 @@ def problem_of(exc: BaseException) -> dict[str, Any]:
             "error_count": exc.total,
         }
     detail = "the computation failed"
-    if isinstance(exc, compute.ComputeFailure):
+    if isinstance(exc, tasks.ComputeFailure):
         log.error("a job failed: %s", exc)
     else:
         detail = f"{type(exc).__name__}: {exc}"[:500]
@@ -75,7 +75,7 @@ def run_single(kind: JobKind, request: dict[str, Any], limits: Limits) -> bytes:
     ``ComputeFailure``)."""
     body = orjson.dumps(request)
     if kind == "prediction":
-        solved = compute.solve(compute.prepare(body, limits), "/tmp", 1 << 62)
+        solved = tasks.solve(tasks.prepare(body, limits), "/tmp", 1 << 62)
         assert isinstance(solved.document, bytes)
         return solved.document
     from app import identifications  # only when asked: it imports the web layer's types
@@ -175,7 +175,7 @@ def run_chunk(store: JobStore, job_id: str, run: str, chunk: int, limits: Limits
 
     try:
         compute_chunk(plan, start, stop, limits, on_rows=deliver)
-    except (InvalidRequest, compute.ComputeFailure) as exc:
+    except (InvalidRequest, tasks.ComputeFailure) as exc:
         fail(store, job_id, run, "sweep", exc)
         return "failed"
     if stopped:

@@ -14,16 +14,16 @@ from typing import Any
 
 import pytest
 
-from app import compute
-from app.main import create_app
-from app.settings import Settings
-from app.workers import (
+from app.compute import tasks
+from app.compute.pool import (
     Admission,
     AdmissionPolicy,
     Overloaded,
     WorkerDied,
     WorkPool,
 )
+from app.main import create_app
+from app.settings import Settings
 from tests.api.conftest import serving
 
 pytestmark = pytest.mark.anyio
@@ -63,7 +63,7 @@ async def test_cheap_jobs_never_wait_behind_expensive_ones() -> None:
         jobs: dict[str, asyncio.Future[Any]] = {}
         for k in range(3):
             jobs[f"expensive{k}"] = asyncio.ensure_future(
-                pool.run(compute.sleep, 0.6, cost_s=EXPENSIVE_S)
+                pool.run(tasks.sleep, 0.6, cost_s=EXPENSIVE_S)
             )
         await asyncio.sleep(0.1)
         # One expensive job runs, two wait; the second worker stays free for the fast lane.
@@ -71,7 +71,7 @@ async def test_cheap_jobs_never_wait_behind_expensive_ones() -> None:
         assert len(pool.admission.waiting["main"]) == 2
         assert pool.admission.queued_work_s == pytest.approx(2 * EXPENSIVE_S)
         for k in range(4):
-            jobs[f"cheap{k}"] = asyncio.ensure_future(pool.run(compute.sleep, 0.05, cost_s=CHEAP_S))
+            jobs[f"cheap{k}"] = asyncio.ensure_future(pool.run(tasks.sleep, 0.05, cost_s=CHEAP_S))
         order = await _finish_order(jobs)
         assert order[:4] == ["cheap0", "cheap1", "cheap2", "cheap3"], order
         assert order[4:] == ["expensive0", "expensive1", "expensive2"], order
@@ -87,12 +87,12 @@ async def test_a_freed_worker_takes_a_waiting_cheap_job_first() -> None:
     try:
         await pool.warm_up()
         jobs: dict[str, asyncio.Future[Any]] = {
-            "running": asyncio.ensure_future(pool.run(compute.sleep, 0.3, cost_s=EXPENSIVE_S))
+            "running": asyncio.ensure_future(pool.run(tasks.sleep, 0.3, cost_s=EXPENSIVE_S))
         }
         await asyncio.sleep(0.05)
-        jobs["expensive"] = asyncio.ensure_future(pool.run(compute.sleep, 0.1, cost_s=EXPENSIVE_S))
+        jobs["expensive"] = asyncio.ensure_future(pool.run(tasks.sleep, 0.1, cost_s=EXPENSIVE_S))
         await asyncio.sleep(0.05)
-        jobs["cheap"] = asyncio.ensure_future(pool.run(compute.sleep, 0.01, cost_s=CHEAP_S))
+        jobs["cheap"] = asyncio.ensure_future(pool.run(tasks.sleep, 0.01, cost_s=CHEAP_S))
         assert await _finish_order(jobs) == ["running", "cheap", "expensive"]
     finally:
         pool.close()
@@ -104,27 +104,26 @@ async def test_expensive_work_is_shed_past_the_queue_bounds() -> None:
     pool.start()
     try:
         await pool.warm_up()
-        running = asyncio.ensure_future(pool.run(compute.sleep, 0.5, cost_s=EXPENSIVE_S))
+        running = asyncio.ensure_future(pool.run(tasks.sleep, 0.5, cost_s=EXPENSIVE_S))
         await asyncio.sleep(0.05)
         queued = [
-            asyncio.ensure_future(pool.run(compute.sleep, 0.01, cost_s=EXPENSIVE_S))
-            for _ in range(2)
+            asyncio.ensure_future(pool.run(tasks.sleep, 0.01, cost_s=EXPENSIVE_S)) for _ in range(2)
         ]
         await asyncio.sleep(0.05)
         with pytest.raises(Overloaded) as by_count:
-            await pool.run(compute.sleep, 0.01, cost_s=1.0)
+            await pool.run(tasks.sleep, 0.01, cost_s=1.0)
         assert "2 long computations are already waiting" in str(by_count.value)
         assert by_count.value.retry_after_s >= 1.0
         # The fast lane is bounded on its own: a cheap job is still taken.
-        assert await pool.run(compute.sleep, 0.01, cost_s=CHEAP_S) == 0.01
+        assert await pool.run(tasks.sleep, 0.01, cost_s=CHEAP_S) == 0.01
         assert await asyncio.gather(running, *queued) == [0.5, 0.01, 0.01]
 
-        running = asyncio.ensure_future(pool.run(compute.sleep, 0.5, cost_s=EXPENSIVE_S))
+        running = asyncio.ensure_future(pool.run(tasks.sleep, 0.5, cost_s=EXPENSIVE_S))
         await asyncio.sleep(0.05)
-        first = asyncio.ensure_future(pool.run(compute.sleep, 0.01, cost_s=10.0))
+        first = asyncio.ensure_future(pool.run(tasks.sleep, 0.01, cost_s=10.0))
         await asyncio.sleep(0.05)
         with pytest.raises(Overloaded) as by_work:
-            await pool.run(compute.sleep, 0.01, cost_s=3.0)  # 10 + 3 > 12 estimated seconds
+            await pool.run(tasks.sleep, 0.01, cost_s=3.0)  # 10 + 3 > 12 estimated seconds
         assert "at most 12 s may wait" in str(by_work.value)
         assert by_work.value.retry_after_s == 10.0  # the queued work over the one main worker
         assert list(await asyncio.gather(running, first)) == [0.5, 0.01]
@@ -171,11 +170,10 @@ async def test_a_worker_killed_mid_job_fails_that_job_alone() -> None:
     try:
         await pool.warm_up()
         doomed = asyncio.ensure_future(pool.run(die_after, 0.2, cost_s=EXPENSIVE_S))
-        beside = asyncio.ensure_future(pool.run(compute.sleep, 0.8, cost_s=EXPENSIVE_S))
+        beside = asyncio.ensure_future(pool.run(tasks.sleep, 0.8, cost_s=EXPENSIVE_S))
         await asyncio.sleep(0.05)
         queued = [
-            asyncio.ensure_future(pool.run(compute.sleep, 0.1, cost_s=EXPENSIVE_S))
-            for _ in range(3)
+            asyncio.ensure_future(pool.run(tasks.sleep, 0.1, cost_s=EXPENSIVE_S)) for _ in range(3)
         ]
         with pytest.raises(WorkerDied) as died:
             await doomed
@@ -183,7 +181,7 @@ async def test_a_worker_killed_mid_job_fails_that_job_alone() -> None:
         assert await beside == 0.8
         assert await asyncio.gather(*queued) == [0.1, 0.1, 0.1]
         assert pool.healthy and pool.worker_deaths == 1
-        assert await pool.run(compute.ping) is True
+        assert await pool.run(tasks.ping) is True
     finally:
         pool.close()
 
@@ -201,8 +199,8 @@ async def test_the_pool_recovers_when_every_worker_dies_idle() -> None:
             os.kill(pid, signal.SIGKILL)
         await asyncio.sleep(0.3)  # pebble sees them gone (and its pool break) within 0.1 s
         assert pool.healthy  # the broken pool is replaced for the readiness probe
-        assert await pool.run(compute.ping) is True
-        assert await pool.run(compute.sleep, 0.01) == 0.01
+        assert await pool.run(tasks.ping) is True
+        assert await pool.run(tasks.sleep, 0.01) == 0.01
         assert pool.healthy
     finally:
         pool.close()
@@ -215,7 +213,7 @@ async def test_a_refused_request_is_a_503_problem_with_retry_after(
     app = create_app(settings)
     async with serving(app) as api:
         pool: WorkPool = app.state.service.pool
-        busy = asyncio.ensure_future(pool.run(compute.sleep, 1.0, cost_s=CHEAP_S))
+        busy = asyncio.ensure_future(pool.run(tasks.sleep, 1.0, cost_s=CHEAP_S))
         await asyncio.sleep(0.05)
         response = await api.post("/v1/predictions", json=seed_request)
         assert response.status_code == 503, response.text
@@ -237,7 +235,7 @@ async def test_a_worker_death_is_a_503_problem_and_the_next_request_is_served(
         real_run = pool.run
 
         async def run_dying(fn: Any, *args: Any, **kwargs: Any) -> Any:
-            if fn is compute.solve:
+            if fn is tasks.solve:
                 return await real_run(die_after, 0.0, **kwargs)
             return await real_run(fn, *args, **kwargs)
 

@@ -12,8 +12,8 @@ import pytest
 from starlette.requests import Request
 from starlette.types import Message
 
-from app.body import read_limited_body
-from app.errors import ProblemException
+from app.http.body import read_limited_body
+from app.http.errors import ProblemException
 from app.main import create_app
 from app.settings import Settings
 from tests.api.conftest import serving

@@ -12,7 +12,7 @@ from typing import Any
 import httpx
 import pytest
 
-from app.cache import LruByteCache, SingleFlight, TieredCache
+from app.cache.tiered import LruByteCache, SingleFlight, TieredCache
 from app.main import create_app
 from app.metrics import COMPUTE_DURATION
 from app.settings import Settings
@@ -249,16 +249,16 @@ async def test_a_result_too_large_to_cache_is_served_uncached_and_evicts_nothing
 async def test_a_repeated_body_is_answered_without_parsing_and_recomputed_once_evicted(
     seed_request: dict[str, Any], monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    from app import compute
+    from app.compute import tasks
 
     prepared: list[int] = []
-    real_prepare = compute.prepare
+    real_prepare = tasks.prepare
 
     def counting_prepare(body: bytes, limits: Any) -> Any:
         prepared.append(len(body))
         return real_prepare(body, limits)
 
-    monkeypatch.setattr(compute, "prepare", counting_prepare)
+    monkeypatch.setattr(tasks, "prepare", counting_prepare)
     request = _fresh(seed_request, 34.5)
     body = json.dumps(request).encode()
     headers = {"content-type": "application/json"}

@@ -1,4 +1,4 @@
-"""``app.errors`` alone turns the transport's plain exceptions into HTTP problems."""
+"""``app.http.errors`` alone turns the transport's plain exceptions into HTTP problems."""
 
 from __future__ import annotations
 
@@ -6,9 +6,9 @@ import httpx
 import pytest
 from fastapi import FastAPI
 
-from app.compute import ComputeFailure
-from app.errors import install_error_handlers
-from app.workers import ComputeTimeout, Overloaded, PoolStopped, WorkerDied
+from app.compute.pool import ComputeTimeout, Overloaded, PoolStopped, WorkerDied
+from app.compute.tasks import ComputeFailure
+from app.http.errors import install_error_handlers
 
 pytestmark = pytest.mark.anyio
 

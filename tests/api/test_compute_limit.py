@@ -9,10 +9,10 @@ from typing import Any
 
 import pytest
 
-from app import compute
+from app.compute import tasks
+from app.compute.pool import AdmissionPolicy, ComputeTimeout, WorkPool
 from app.main import create_app
 from app.settings import Settings
-from app.workers import AdmissionPolicy, ComputeTimeout, WorkPool
 from tests.api.conftest import serving
 
 pytestmark = pytest.mark.anyio
@@ -27,8 +27,8 @@ async def test_an_overrunning_job_is_stopped_and_a_job_beside_it_runs_on() -> No
     try:
         await pool.warm_up()
         started = time.perf_counter()
-        slow = asyncio.ensure_future(pool.run(compute.sleep, 30.0, timeout_s=0.5))
-        beside = asyncio.ensure_future(pool.run(compute.sleep, 1.5))
+        slow = asyncio.ensure_future(pool.run(tasks.sleep, 30.0, timeout_s=0.5))
+        beside = asyncio.ensure_future(pool.run(tasks.sleep, 1.5))
         with pytest.raises(ComputeTimeout) as caught:
             await slow
         assert time.perf_counter() - started < 2.0  # stopped at the limit, not after 30 s
@@ -36,7 +36,7 @@ async def test_an_overrunning_job_is_stopped_and_a_job_beside_it_runs_on() -> No
         assert await beside == 1.5  # its worker was not touched: it ran once, to its end
         assert time.perf_counter() - started < 2.5
         assert pool.healthy
-        assert await pool.run(compute.ping, timeout_s=5.0) is True
+        assert await pool.run(tasks.ping, timeout_s=5.0) is True
     finally:
         pool.close()
 
@@ -46,10 +46,10 @@ async def test_a_queued_job_has_its_full_limit_once_it_starts() -> None:
     pool.start()
     try:
         await pool.warm_up()
-        first = asyncio.ensure_future(pool.run(compute.sleep, 0.6))
+        first = asyncio.ensure_future(pool.run(tasks.sleep, 0.6))
         await asyncio.sleep(0.05)
         # Waits ~0.6 s behind the first, then runs 0.4 s: within its 0.8 s limit.
-        second = asyncio.ensure_future(pool.run(compute.sleep, 0.4, timeout_s=0.8))
+        second = asyncio.ensure_future(pool.run(tasks.sleep, 0.4, timeout_s=0.8))
         assert list(await asyncio.gather(first, second)) == [0.6, 0.4]
     finally:
         pool.close()
@@ -60,7 +60,7 @@ async def test_thread_jobs_time_out_too() -> None:
     try:
         started = time.perf_counter()
         with pytest.raises(ComputeTimeout):
-            await pool.run(compute.sleep, 1.0, timeout_s=0.1)
+            await pool.run(tasks.sleep, 1.0, timeout_s=0.1)
         assert time.perf_counter() - started < 0.5
     finally:
         pool.close()

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from api_schemas import SEED_SCENARIO_REQUEST
-from app.csv_format import ANGLE_FACTORS, RATE_FACTORS
+from app.render.csv_format import ANGLE_FACTORS, RATE_FACTORS
 
 pytestmark = pytest.mark.anyio
 

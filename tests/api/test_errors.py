@@ -679,14 +679,14 @@ async def test_a_true_bug_is_a_500_problem_without_internals() -> None:
 
 async def test_a_bug_in_a_worker_process_is_a_500(monkeypatch: pytest.MonkeyPatch) -> None:
     """ComputeFailure carries a worker's traceback back; the client sees only a 500 problem."""
-    from app import compute
+    from app.compute import tasks
 
     def explode(body: bytes, limits: Any) -> Any:
-        raise compute.ComputeFailure("Traceback: secret")
+        raise tasks.ComputeFailure("Traceback: secret")
 
     app = create_app(Settings(compute_processes=0))
     async with serving(app) as _:
-        monkeypatch.setattr(compute, "prepare", explode)
+        monkeypatch.setattr(tasks, "prepare", explode)
         transport = httpx.ASGITransport(app=app, raise_app_exceptions=False)
         async with httpx.AsyncClient(transport=transport, base_url="http://test") as client:
             response = await client.post("/v1/predictions", json={})

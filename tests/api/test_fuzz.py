@@ -12,7 +12,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from api_schemas import CoreRequest, InvalidRequest, Limits
-from app import compute
+from app.compute import tasks
 from tests.api.conftest import load_vectors
 
 SEED: dict[str, Any] = load_vectors()["horizon_1000s"]["request"]
@@ -65,7 +65,7 @@ def mutated_seed(draw: st.DrawFn) -> dict[str, Any]:
 
 def _prepare(body: bytes) -> None:
     try:
-        result = compute.prepare(body, LIMITS)
+        result = tasks.prepare(body, LIMITS)
     except InvalidRequest as exc:
         assert exc.errors, "an InvalidRequest names at least one field"
         for e in exc.errors:

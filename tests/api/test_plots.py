@@ -11,8 +11,8 @@ import httpx
 import pytest
 
 from api_schemas import SEED_SCENARIO_REQUEST
-from app.csv_format import DisplayUnits
-from app.plots import MAX_PLOT_BUCKETS, render_plot
+from app.render.csv_format import DisplayUnits
+from app.render.plots import MAX_PLOT_BUCKETS, render_plot
 
 pytestmark = pytest.mark.anyio
 
@@ -120,7 +120,7 @@ def test_long_series_are_reduced_keeping_extremes() -> None:
     assert len(svg) < 4 * MAX_PLOT_BUCKETS * 3 * 3 * 40  # bounded, not 50k points a curve
     import numpy as np
 
-    from app.plots import _reduce  # the reduction itself keeps the spike
+    from app.render.plots import _reduce  # the reduction itself keeps the spike
 
     tt, yy = _reduce(np.asarray(t), np.asarray(spike))
     assert tt.size <= 2 * MAX_PLOT_BUCKETS and yy.max() == 7.0

@@ -9,8 +9,8 @@ from typing import Any
 import httpx
 import pytest
 
+from app.http.security import ApiKeys
 from app.main import create_app
-from app.security import ApiKeys
 from app.settings import Settings
 from tests.api.conftest import serving
 

@@ -19,11 +19,11 @@ import pytest
 import redis
 import redis.asyncio as aioredis
 
-from app.cache import is_prediction_document
+from app.cache.redis import CircuitBreaker, RedisByteCache
+from app.cache.tiered import is_prediction_document
 from app.main import create_app
 from app.metrics import CACHE_LOOKUPS
 from app.settings import Settings
-from app.shared_cache import CircuitBreaker, RedisByteCache
 from tests.api.conftest import serving
 from tests.e2e.conftest import free_port
 

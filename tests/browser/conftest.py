@@ -57,6 +57,19 @@ def _free_port() -> int:
 @pytest.fixture(scope="session")
 def server() -> Iterator[str]:
     """``python -m uvicorn app.main:app`` on a free local port (computing in threads)."""
+    yield from _serve({}, "server.log")
+
+
+BENCH_KEY = "bench-key"
+
+
+@pytest.fixture(scope="session")
+def keyed_server() -> Iterator[str]:
+    """The same, configured with the API key ``BENCH_KEY`` (so /docs must send it)."""
+    yield from _serve({"GYRODRIFT_API_KEYS": BENCH_KEY}, "keyed-server.log")
+
+
+def _serve(extra_env: dict[str, str], log_name: str) -> Iterator[str]:
     _require_browser()
     port = _free_port()
     env = {
@@ -66,8 +79,9 @@ def server() -> Iterator[str]:
         "GYRODRIFT_LOG_LEVEL": "warning",
     }
     env.pop("GYRODRIFT_API_KEYS", None)
+    env.update(extra_env)
     ARTIFACTS.mkdir(exist_ok=True)
-    log = (ARTIFACTS / "server.log").open("wb")
+    log = (ARTIFACTS / log_name).open("wb")
     proc = subprocess.Popen(
         [
             sys.executable,
@@ -96,7 +110,7 @@ def server() -> Iterator[str]:
             except httpx.HTTPError:
                 pass
             if proc.poll() is not None or time.monotonic() > deadline:
-                err = (ARTIFACTS / "server.log").read_text(errors="replace")
+                err = (ARTIFACTS / log_name).read_text(errors="replace")
                 pytest.fail(f"the server did not start: {err[-2000:]}")
             time.sleep(0.1)
         yield base
@@ -144,6 +158,18 @@ async def browser(anyio_backend: str) -> AsyncIterator[Any]:
 @pytest.fixture
 async def page(browser: Any, server: str) -> AsyncIterator[tuple[Any, Watch]]:
     """A fresh page in its own context, cut off from every host but the service."""
+    async for opened in _page(browser, server):
+        yield opened
+
+
+@pytest.fixture
+async def keyed_page(browser: Any, keyed_server: str) -> AsyncIterator[tuple[Any, Watch]]:
+    """The same on the server that requires the API key ``BENCH_KEY``."""
+    async for opened in _page(browser, keyed_server):
+        yield opened
+
+
+async def _page(browser: Any, server: str) -> AsyncIterator[tuple[Any, Watch]]:
     ARTIFACTS.mkdir(exist_ok=True)
     context = await browser.new_context(
         base_url=server, accept_downloads=True, viewport={"width": 1360, "height": 1000}

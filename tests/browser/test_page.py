@@ -18,7 +18,7 @@ from typing import Any
 import httpx
 import pytest
 
-from tests.browser.conftest import ARTIFACTS, Watch
+from tests.browser.conftest import ARTIFACTS, BENCH_KEY, Watch
 
 pytestmark = pytest.mark.anyio
 
@@ -152,8 +152,10 @@ async def test_long_request_shows_progress_and_cancels(page: Page, server: str) 
 
 
 @pytest.mark.parametrize("path", ["/docs", "/redoc"])
-async def test_api_docs_render_offline(page: Page, server: str, path: str) -> None:
-    pg, watch = page
+async def test_api_docs_render_offline(keyed_page: Page, path: str) -> None:
+    """On a server that requires a key (its operations then declare the schemes, so Swagger UI
+    sends the key it was given), with every other host cut off."""
+    pg, watch = keyed_page
     await pg.goto(path)
     if path == "/docs":
         await pg.locator(".opblock").first.wait_for(timeout=15000)
@@ -161,7 +163,7 @@ async def test_api_docs_render_offline(page: Page, server: str, path: str) -> No
         assert operations >= 6
         # Try-it-out with a key: authorize, run predict_drift on its example, see the key sent.
         await pg.click("button.authorize")
-        await pg.locator(".auth-container input").first.fill("bench-key")
+        await pg.locator(".auth-container input").first.fill(BENCH_KEY)
         await pg.locator(".auth-container button.authorize").first.click()
         await pg.click("button.btn-done")
         sent: list[dict[str, str]] = []
@@ -175,7 +177,7 @@ async def test_api_docs_render_offline(page: Page, server: str, path: str) -> No
         status = operation.locator(".live-responses-table tbody .response-col_status").first
         await status.wait_for(timeout=15000)
         assert (await status.text_content() or "").strip().startswith("200")
-        assert sent and sent[0].get("x-api-key") == "bench-key", sent
+        assert sent and sent[0].get("x-api-key") == BENCH_KEY, sent
     else:
         await pg.locator("h2", has_text="Predict the platform drift").first.wait_for(timeout=15000)
     await pg.screenshot(path=str(ARTIFACTS / f"{path.strip('/')}.png"))

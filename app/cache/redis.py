@@ -27,7 +27,7 @@ from redis.exceptions import ConnectionError as RedisConnectionError
 from redis.exceptions import RedisError, ResponseError
 from redis.exceptions import TimeoutError as RedisTimeoutError
 
-from app.cache import is_prediction_document
+from app.cache.tiered import is_prediction_document
 from app.metrics import CACHE_LOOKUPS, CACHE_WRITES, REDIS_AVAILABLE
 
 __all__ = ["CircuitBreaker", "RedisByteCache"]

@@ -16,7 +16,7 @@ from typing import IO
 
 from starlette.requests import Request
 
-from app.errors import ProblemException
+from app.http.errors import ProblemException
 
 __all__ = ["ReceivedBody", "read_limited_body"]
 

@@ -20,7 +20,7 @@ library adds these to uvicorn, so this subclass does, hooking the parser callbac
   close into a reset that could destroy the response before the client reads it (RFC 9112
   section 9.6).
 
-The body deadline is ``app.middleware.RequestFraming``'s (it can answer through the app).
+The body deadline is ``app.http.middleware.RequestFraming``'s (it can answer through the app).
 """
 
 from __future__ import annotations

@@ -9,9 +9,14 @@ from starlette.requests import Request
 from starlette.responses import Response
 
 from api_schemas import PROBLEM_MEDIA_TYPE, SEED_SCENARIO_REQUEST, Prediction
-from app.body import ReceivedBody, read_limited_body
-from app.cache import Layer
-from app.csv_format import (
+from app.cache.tiered import Layer
+from app.deps import ServiceDep
+from app.histories import decode_history, inline_history_ids, named_history_id, stored_history
+from app.http.body import ReceivedBody, read_limited_body
+from app.http.errors import ProblemException
+from app.http.security import require_api_key
+from app.predictions import PredictionService
+from app.render.csv_format import (
     CSV_MEDIA_TYPE,
     AngleUnit,
     DisplayUnits,
@@ -19,11 +24,6 @@ from app.csv_format import (
     prediction_csv,
     wants_csv,
 )
-from app.deps import ServiceDep
-from app.errors import ProblemException
-from app.histories import decode_history, inline_history_ids, named_history_id, stored_history
-from app.security import require_api_key
-from app.service import PredictionService
 
 __all__ = ["router"]
 

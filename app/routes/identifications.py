@@ -18,13 +18,13 @@ from api_schemas.identification import (
     TestPlan,
     TestPlanRequest,
 )
-from app.body import read_limited_body
-from app.cache import Layer
+from app.cache.tiered import Layer
 from app.deps import ServiceDep
-from app.errors import ProblemException
+from app.http.body import read_limited_body
+from app.http.errors import ProblemException
+from app.http.security import require_api_key
 from app.identifications import IdentificationService, get_identification_service
-from app.routers.predictions import check_json_body_headers
-from app.security import require_api_key
+from app.routes.predictions import check_json_body_headers
 
 __all__ = ["router", "plans", "install_openapi"]
 

@@ -1,7 +1,7 @@
 """Result cache: serialized ``Prediction`` documents by cache key, and single-flight.
 
 ``ByteCache`` is the interface every layer implements: the in-process LRU here, Redis in
-``app.shared_cache``. ``TieredCache`` puts the LRU in front of the shared layer and says which
+``app.cache.redis``. ``TieredCache`` puts the LRU in front of the shared layer and says which
 layer answered. Values are the exact response bytes, so a hit costs no re-serialization.
 
 No single entry may take more than a fraction of the LRU (``max_entry_bytes``, by default 1/8 of

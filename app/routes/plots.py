@@ -8,13 +8,13 @@ from fastapi import APIRouter, Depends, Path, Query
 from starlette.responses import Response
 
 from api_schemas import PROBLEM_MEDIA_TYPE
-from app.csv_format import DisplayUnits
 from app.deps import ServiceDep
-from app.errors import ProblemException
-from app.plots import PlotFormat, render_plot
-from app.routers.predictions import AngleUnitQuery, RateUnitQuery
-from app.security import require_api_key
-from app.service import PredictionService
+from app.http.errors import ProblemException
+from app.http.security import require_api_key
+from app.predictions import PredictionService
+from app.render.csv_format import DisplayUnits
+from app.render.plots import PlotFormat, render_plot
+from app.routes.predictions import AngleUnitQuery, RateUnitQuery
 
 __all__ = ["router"]
 

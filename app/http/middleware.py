@@ -5,7 +5,7 @@
 ``X-Request-ID`` to it.
 
 ``RequestFraming``: 501 for a transfer coding other than chunked, and a deadline on the request
-body (408). Reading the head in time is the server protocol's part (``app.protocol``).
+body (408). Reading the head in time is the server protocol's part (``app.http.protocol``).
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ import uuid
 from starlette.datastructures import Headers, MutableHeaders
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
-from app.errors import ProblemException, problem_response
+from app.http.errors import ProblemException, problem_response
 from app.logs import REQUEST_ID
 from app.metrics import HTTP_DURATION, HTTP_IN_FLIGHT, HTTP_REQUESTS
 
@@ -112,8 +112,8 @@ class RequestFraming:
     - ``Transfer-Encoding`` other than ``chunked`` alone (``gzip, chunked``...): 501, connection
       closed (RFC 9112 section 6.1: a server that does not understand a coding answers 501; the
       body's end is then unknown, so the connection cannot be reused). The HTTP parser may
-      refuse such a request itself first (uvicorn's protocol, ``app.protocol``, answers that 501
-      too, as problem+json).
+      refuse such a request itself first (uvicorn's protocol, ``app.http.protocol``, answers
+      that 501 too, as problem+json).
     - The body must have arrived by ``body_timeout_s + received / min_rate_bytes_s`` after the
       request started: a grace period, then a minimum average rate, so a large upload at any
       reasonable speed passes while a body trickling at 1 byte per 100 ms is cut at about

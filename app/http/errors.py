@@ -16,9 +16,9 @@ from starlette.requests import ClientDisconnect, Request
 from starlette.responses import Response
 
 from api_schemas import PROBLEM_MEDIA_TYPE, PROBLEM_TYPES, FieldError, InvalidRequest
-from app.compute import ComputeFailure
+from app.compute.pool import ComputeTimeout, Overloaded, PoolStopped, WorkerDied
+from app.compute.tasks import ComputeFailure
 from app.metrics import REQUESTS_SHED
-from app.workers import ComputeTimeout, Overloaded, PoolStopped, WorkerDied
 from core.errors import GyrodriftError
 
 __all__ = ["ProblemException", "problem_response", "install_error_handlers"]
@@ -129,7 +129,7 @@ def _retry_after(seconds: float) -> dict[str, str]:
 
 
 async def _on_compute_error(request: Request, exc: Exception) -> Response:
-    """The transport's errors (``app.workers``): all 503, the service itself is fine."""
+    """The transport's errors (``app.compute.pool``): all 503, the service itself is fine."""
     if isinstance(exc, ComputeTimeout):
         return problem_response(
             503,

@@ -14,7 +14,8 @@ The transport of the service, knowing nothing of HTTP or of predictions:
   (``WorkerDied``) and is replaced. Workers fork from a forkserver that has imported the
   numerics, never from this multi-threaded process. With ``processes=0`` jobs run in threads.
 
-Errors are plain exceptions (``ComputeError`` and subclasses); ``app.errors`` maps them to HTTP.
+Errors are plain exceptions (``ComputeError`` and subclasses); ``app.http.errors`` maps them
+to HTTP.
 """
 
 from __future__ import annotations
@@ -37,7 +38,7 @@ import anyio.to_thread
 from anyio import CapacityLimiter
 from pebble import ProcessExpired, ProcessPool
 
-from app import compute
+from app.compute import tasks
 from app.metrics import COMPUTE_TIMEOUTS, POOL_RESTARTS
 from core.errors import GyrodriftError
 
@@ -58,7 +59,7 @@ Lane = Literal["fast", "main"]
 _LANES: tuple[Lane, ...] = ("fast", "main")
 log = logging.getLogger("gyrodrift.app")
 
-_PRELOAD = ["app.compute"]
+_PRELOAD = ["app.compute.tasks"]
 _WARM_HOLD_S = 0.1
 """A warm-up job holds its worker this long after its run, so each worker takes one."""
 
@@ -237,19 +238,17 @@ class WorkPool:
         # never from this multi-threaded process; a replaced worker forks from it in ms.
         context = multiprocessing.get_context("forkserver")
         context.set_forkserver_preload(_PRELOAD)
-        return ProcessPool(self.processes, initializer=compute.init_worker, context=context)
+        return ProcessPool(self.processes, initializer=tasks.init_worker, context=context)
 
     async def warm_up(self) -> None:
         """Start every worker, and run a small prediction in each and in this process (whose
         threads compute small requests), before the first request."""
-        here = anyio.to_thread.run_sync(compute.warm, 0.0)
+        here = anyio.to_thread.run_sync(tasks.warm, 0.0)
         if self.processes == 0:
             await here
             return
         assert self._pool is not None
-        futures = [
-            self._pool.schedule(compute.warm, (_WARM_HOLD_S,)) for _ in range(self.processes)
-        ]
+        futures = [self._pool.schedule(tasks.warm, (_WARM_HOLD_S,)) for _ in range(self.processes)]
         await asyncio.gather(here, *(asyncio.wrap_future(f) for f in futures))
 
     @property

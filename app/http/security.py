@@ -16,7 +16,7 @@ from fastapi.security import APIKeyHeader, HTTPAuthorizationCredentials, HTTPBea
 from pydantic import SecretStr
 from starlette.requests import Request
 
-from app.errors import ProblemException
+from app.http.errors import ProblemException
 
 __all__ = ["ApiKeys", "require_api_key", "Area"]
 

@@ -1,8 +1,8 @@
 """One prediction, start to end: parse, key, look up, compute once per key, encode, cache.
 
-The use case; where each step runs is the transport's business (``app.workers``), and what each
-step does is in the jobs (``app.compute``). A POST goes router -> ``PredictionService.predict``
--> ``WorkPool.run`` -> ``compute.prepare``/``compute.solve`` -> core.
+The use case; where each step runs is the transport's business (``app.compute.pool``), and what
+each step does is in the jobs (``app.compute.tasks``). A POST goes router ->
+``PredictionService.predict`` -> ``WorkPool.run`` -> ``tasks.prepare``/``tasks.solve`` -> core.
 
 Where the steps run, by size:
 
@@ -12,7 +12,7 @@ Where the steps run, by size:
   at each GIL switch); a larger one, from its file, in a worker process;
 - a request estimated under ``local_compute_s`` with a small body is computed in a thread of this
   process when that thread is free (no round trip to a worker); any other in a worker, admitted
-  by its estimated cost (``app.workers.Admission``).
+  by its estimated cost (``app.compute.pool.Admission``).
 """
 
 from __future__ import annotations
@@ -26,12 +26,12 @@ from pathlib import Path
 from anyio import CapacityLimiter
 
 from api_schemas import CoreRequest
-from app import compute
-from app.body import ReceivedBody
-from app.cache import CacheHit, Layer, SingleFlight, TieredCache
+from app.cache.tiered import CacheHit, Layer, SingleFlight, TieredCache
+from app.compute import tasks
+from app.compute.pool import WorkPool
+from app.http.body import ReceivedBody
 from app.metrics import ANALYTIC_INTERVALS, COMPUTE_DURATION
 from app.settings import Settings
-from app.workers import WorkPool
 
 __all__ = ["PredictionService", "PredictionResult", "PARSE_S_PER_BYTE", "LOOP_PARSE_BYTES"]
 
@@ -44,7 +44,7 @@ PARSE_S_PER_BYTE = 1.0e-8
 LOOP_PARSE_BYTES = 64 * 1024
 """Bodies up to this size are parsed on the event loop itself (about 1-2 ms at 64 KiB)."""
 
-Job = CoreRequest | compute.Prepared
+Job = CoreRequest | tasks.Prepared
 
 
 @dataclass(frozen=True)
@@ -88,11 +88,11 @@ class PredictionService:
         if body.path is None:
             assert body.data is not None
             if body.size <= LOOP_PARSE_BYTES:
-                return compute.prepare(body.data, self.limits)
-            return await self.pool.run_in_thread(compute.prepare, body.data, self.limits)
+                return tasks.prepare(body.data, self.limits)
+            return await self.pool.run_in_thread(tasks.prepare, body.data, self.limits)
         try:
             return await self.pool.run(
-                compute.prepare_file,
+                tasks.prepare_file,
                 str(body.path),
                 str(self.pool.scratch),
                 self.limits,
@@ -140,7 +140,7 @@ class PredictionService:
             (document, layer), _ = await self.flights.run(job.key, lambda: self._compute(job))
             return PredictionResult(job.key, document, layer)
         finally:
-            if not leader and isinstance(job, compute.Prepared):
+            if not leader and isinstance(job, tasks.Prepared):
                 Path(job.path).unlink(missing_ok=True)
 
     async def _compute(self, job: Job) -> tuple[bytes, Layer | None]:
@@ -155,7 +155,7 @@ class PredictionService:
             if solved.intervals is not None:
                 ANALYTIC_INTERVALS.observe(solved.intervals)
             document = solved.document
-            if isinstance(document, compute.Spilled):
+            if isinstance(document, tasks.Spilled):
                 path = Path(document.path)
                 try:  # the kernel copies with the GIL released
                     document = await self.pool.run_in_thread(path.read_bytes)
@@ -164,11 +164,11 @@ class PredictionService:
             await self.cache.put(job.key, document)
             return document, None
         finally:
-            if isinstance(job, compute.Prepared):
+            if isinstance(job, tasks.Prepared):
                 Path(job.path).unlink(missing_ok=True)
 
-    async def _solve(self, job: Job) -> compute.Solved:
-        cost_s = compute.estimated_cost_s(job)
+    async def _solve(self, job: Job) -> tasks.Solved:
+        cost_s = tasks.estimated_cost_s(job)
         scratch = str(self.pool.scratch)
         if (
             cost_s is not None
@@ -177,7 +177,7 @@ class PredictionService:
             and self._local.available_tokens > 0
         ):
             return await self.pool.run_in_thread(
-                compute.solve,
+                tasks.solve,
                 job,
                 scratch,
                 self.inline_bytes,
@@ -185,7 +185,7 @@ class PredictionService:
                 limiter=self._local,
             )
         return await self.pool.run(
-            compute.solve,
+            tasks.solve,
             job,
             scratch,
             self.inline_bytes,

@@ -14,7 +14,7 @@ from fastapi.openapi.utils import get_openapi
 from pydantic.json_schema import models_json_schema
 
 from api_schemas import PredictionRequest, Problem
-from app.security import ApiKeys, Area
+from app.http.security import ApiKeys, Area
 
 __all__ = ["build_openapi", "API_DESCRIPTION"]
 

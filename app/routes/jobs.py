@@ -17,13 +17,13 @@ from starlette.responses import Response, StreamingResponse
 
 from api_schemas import PROBLEM_MEDIA_TYPE
 from api_schemas.jobs import TERMINAL_STATUSES, Job, JobRequest, SweepRequest, SweepResult
-from app.body import read_limited_body
-from app.csv_format import CSV_MEDIA_TYPE, wants_csv
-from app.errors import ProblemException
+from app.http.body import read_limited_body
+from app.http.errors import ProblemException
+from app.http.security import require_api_key
 from app.jobs.service import JobGone, JobService
 from app.jobs.sweep import sweep_csv
-from app.routers.predictions import check_json_body_headers
-from app.security import require_api_key
+from app.render.csv_format import CSV_MEDIA_TYPE, wants_csv
+from app.routes.predictions import check_json_body_headers
 
 __all__ = ["router", "get_jobs", "install_openapi"]
 

@@ -7,7 +7,7 @@ from starlette.responses import Response
 
 from api_schemas import Health
 from app.deps import ServiceDep
-from app.security import require_api_key
+from app.http.security import require_api_key
 
 __all__ = ["router"]
 

@@ -28,7 +28,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
-from app.csv_format import DisplayUnits
+from app.render.csv_format import DisplayUnits
 
 __all__ = ["render_plot", "PlotFormat", "MAX_PLOT_BUCKETS", "MAX_MARKED_INTERVALS"]
 

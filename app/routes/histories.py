@@ -14,9 +14,7 @@ from starlette.responses import Response
 
 from api_schemas import PROBLEM_MEDIA_TYPE
 from api_schemas.units import AccelerationUnit
-from app.body import read_limited_body
 from app.deps import ServiceDep
-from app.errors import ProblemException
 from app.histories import (
     decode_history,
     encode_history,
@@ -24,8 +22,10 @@ from app.histories import (
     parse_history_csv,
     stored_history,
 )
-from app.security import require_api_key
-from app.service import PredictionService
+from app.http.body import read_limited_body
+from app.http.errors import ProblemException
+from app.http.security import require_api_key
+from app.predictions import PredictionService
 
 __all__ = ["router", "StoredHistory"]
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 from fastapi import APIRouter, Depends
 from starlette.responses import Response
 
+from app.http.security import require_api_key
 from app.metrics import CONTENT_TYPE_LATEST, exposition
-from app.security import require_api_key
 
 __all__ = ["router"]
 

@@ -1,0 +1,1 @@
+"""Other representations of a prediction document: CSV (``csv_format``) and plots (``plots``)."""
