@@ -4,6 +4,12 @@ Pure numpy/scipy, SI units (rad, rad/s, m/s^2, s). Frames: ``n`` NED at the site
 inertial (= ``n`` at ``t = 0``), ``p`` platform. See ``core.types`` for the data and
 ``MODEL.md`` for the mathematics.
 
+Layout: ``core.types`` (the plain inputs and results), ``core.model`` (the Earth, rotations, the
+drift polynomial, the acceleration history and the compiled model every method shares),
+``core.methods`` (the numerical reference, the paper's analytic method with its two laws, the
+Chebyshev-Picard iteration, the cost model behind ``auto``, and the one method table in
+``core.methods.solve``), ``core.identify`` (estimating the drift coefficients from bench runs).
+
 Typical use from a bench script::
 
     import numpy as np, core
