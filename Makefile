@@ -2,6 +2,8 @@
 #   make serve   build the virtualenv if needed, then serve on 127.0.0.1:8000 (in-process cache)
 #   make test    build the virtualenv if needed, then run the default test suite
 PY ?= python3
+# Servers installed by apt-get (nginx) live in sbin, which a minimal PATH leaves out.
+export PATH := $(PATH):/usr/sbin:/sbin
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed

@@ -3,6 +3,7 @@
 # deploy/nginx.conf, or fail. Installs it through apt-get when it is missing (as root, or
 # through sudo -n: CI runs as root). It is not started: the tests only check the configuration.
 set -euo pipefail
+export PATH="$PATH:/usr/sbin:/sbin"  # where Debian puts nginx
 
 if command -v nginx >/dev/null 2>&1; then
   exit 0
