@@ -42,9 +42,10 @@ __all__ = ["WorkEstimate", "estimate_work", "choose_method", "AUTO_MAX_INTERVALS
 _FIXED_S = 1.0e-3  # compiling the model, the first jets or sweep: any method
 _ANALYTIC_S_PER_INTERVAL = 3.5e-5  # jets, the predicted end and its confirming check
 _ANALYTIC_S_PER_KNOT_CHECK = 5.0e-6  # every knot of a linear history inside an interval
-_PICARD_S_PER_NODE_SWEEP = 3.0e-7
-_PICARD_SWEEPS = 6
-_PICARD_NODES_PER_WINDOW = 8
+_PICARD_S_PER_NODE_SWEEP = 1.0e-7  # vectorized over up to 16,384 nodes at a time
+_PICARD_SWEEPS = 4
+_PICARD_NODES_PER_SHORT_WINDOW = 5  # a window between two breaks of a history
+_PICARD_NODES_PER_WINDOW = 12  # a window bounded by its turn
 _PICARD_TURN_PER_WINDOW_RAD = 0.5  # gravity (Earth rate, the load) turn a window resolves
 _S_PER_OUTPUT_POINT = 1.0e-6  # sampling and encoding one output time, any method
 _NUMERICAL_S_PER_STEP = 5.0e-4  # one DOP853 step: 12 right-hand sides of python-level numpy
@@ -162,10 +163,9 @@ def _costs(
     # Gravity turn in platform axes: the Earth's, and the load's (measured on the samples).
     gravity_turn = abs(model.earth_rate_rad_s) * t_end + turn
     drift_turn = nu_max * t_end
-    windows = max(
-        1.0 + jumps + kinks, (gravity_turn + 10.0 * drift_turn) / _PICARD_TURN_PER_WINDOW_RAD
-    )
-    nodes = windows * _PICARD_NODES_PER_WINDOW
+    nodes = (1.0 + jumps + kinks) * _PICARD_NODES_PER_SHORT_WINDOW + (
+        gravity_turn + 10.0 * drift_turn
+    ) / _PICARD_TURN_PER_WINDOW_RAD * _PICARD_NODES_PER_WINDOW
     picard = (
         _FIXED_S + nodes * _PICARD_SWEEPS * _PICARD_S_PER_NODE_SWEEP + n_out * _S_PER_OUTPUT_POINT
     )
