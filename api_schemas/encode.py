@@ -14,7 +14,6 @@ from typing import Any
 
 import numpy as np
 import orjson
-from numpy.typing import NDArray
 from pydantic import BaseModel
 
 import core
@@ -29,10 +28,9 @@ from api_schemas.response import (
 )
 from api_schemas.to_core import CoreRequest
 from api_schemas.units import RESPONSE_UNITS
+from core.arrays import FloatArray
 
 __all__ = ["encode_prediction"]
-
-FloatArray = NDArray[np.float64]
 
 
 def _array(v: FloatArray) -> FloatArray:

@@ -47,6 +47,7 @@ from api_schemas.units import (
     RateUnit,
 )
 from core import identify as ci
+from core.arrays import FloatArray
 
 __all__ = [
     "IDENTIFICATION_VERSION",
@@ -72,7 +73,6 @@ MAX_ITERATIONS = 100
 
 Axis = Literal["x", "y", "z"]
 _AXES: tuple[Axis, Axis, Axis] = ("x", "y", "z")
-FloatArray = NDArray[np.float64]
 
 
 class _Strict(BaseModel):

@@ -12,7 +12,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 
 import core
 from api_schemas.cache_key import DOCUMENT_VERSION, cache_key
@@ -25,6 +24,7 @@ from api_schemas.request import (
     StoredAccelerationHistory,
 )
 from api_schemas.units import M_S2_PER_ACCELERATION_UNIT, RAD_S_PER_RATE_UNIT
+from core.arrays import FloatArray
 from core.model.history import MAX_SPECIFIC_FORCE_M_S2
 from core.types import Method, Representation, SolverName
 
@@ -41,8 +41,6 @@ __all__ = [
 bound, which it also applies to the cubic interpolant between samples."""
 MAX_HISTORY_TIME_S = 1.0e9
 GRID_END_RTOL = 1e-9
-
-FloatArray = NDArray[np.float64]
 
 
 @dataclass(frozen=True)

@@ -27,12 +27,12 @@ from typing import Any
 
 import numpy as np
 import orjson
-from numpy.typing import NDArray
 
 from api_schemas import InvalidRequest
 from api_schemas.errors import FieldError
 from api_schemas.units import AccelerationUnit
 from app.cache.tiered import TieredCache
+from core.arrays import FloatArray
 
 __all__ = [
     "ParsedHistory",
@@ -46,7 +46,6 @@ __all__ = [
     "HISTORY_KEY_PREFIX",
 ]
 
-FloatArray = NDArray[np.float64]
 HISTORY_KEY_PREFIX = "history-"
 _COLUMNS = ("t_s", "a_n", "a_e", "a_d")
 _UNIT_SUFFIXES: dict[str, AccelerationUnit] = {"_g": "g", "_m_s2": "m/s^2"}

@@ -19,7 +19,8 @@ from typing import Any, Literal
 
 import numpy as np
 import orjson
-from numpy.typing import NDArray
+
+from core.arrays import FloatArray
 
 __all__ = [
     "AngleUnit",
@@ -33,7 +34,6 @@ __all__ = [
     "wants_csv",
 ]
 
-FloatArray = NDArray[np.float64]
 AngleUnit = Literal["rad", "deg", "arcmin", "arcsec"]
 RateUnit = Literal["rad/s", "deg/h"]
 CSV_MEDIA_TYPE = "text/csv"

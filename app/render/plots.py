@@ -26,15 +26,14 @@ import numpy as np
 import orjson
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
-from numpy.typing import NDArray
 
 from app.render.csv_format import DisplayUnits
+from core.arrays import FloatArray
 
 __all__ = ["render_plot", "PlotFormat", "MAX_PLOT_BUCKETS", "MAX_MARKED_INTERVALS"]
 
 matplotlib.use("Agg")
 
-FloatArray = NDArray[np.float64]
 PlotFormat = Literal["svg", "png"]
 MAX_PLOT_BUCKETS = 2000
 MAX_MARKED_INTERVALS = 400
