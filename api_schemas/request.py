@@ -136,6 +136,17 @@ class Attitude(_Strict):
         ),
     )
 
+    @field_validator("quaternion", mode="before")
+    @classmethod
+    def _given_or_omitted(cls, q: Any) -> Any:
+        # The document has two forms (angles, or a quaternion alone): a null quaternion is
+        # neither; omit the field instead.
+        if q is None:
+            raise PydanticCustomError(
+                "quaternion_null", "omit quaternion, or give it as four numbers [w, x, y, z]"
+            )
+        return q
+
     @field_validator("quaternion")
     @classmethod
     def _unit_norm(cls, q: list[float] | None) -> list[float] | None:
@@ -164,7 +175,6 @@ class Attitude(_Strict):
         props = schema.pop("properties")
         schema.pop("additionalProperties", None)
         angles = {k: props[k] for k in ("yaw_deg", "pitch_deg", "roll_deg")}
-        angles["quaternion"] = {"type": "null", "description": "No quaternion (may be omitted)."}
         quaternion = {k: v for k, v in props["quaternion"].items() if k not in ("default",)}
         quaternion = next(
             (

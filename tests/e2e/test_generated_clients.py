@@ -126,3 +126,49 @@ def test_openapi_generator_validates_and_generates_typescript_and_java(
         assert not any(n.startswith("Body") or n.endswith(("Input", "Output")) for n in names), (
             names
         )
+
+
+USAGE_TS = """\
+import { Configuration, PredictionsApi } from "./index";
+import type { PredictionRequest } from "./models";
+
+// Keys off: a plain configuration, no credentials. The attitude is one of two forms.
+const api = new PredictionsApi(new Configuration({ basePath: "http://127.0.0.1:8000" }));
+const byQuaternion: PredictionRequest = {
+  site: { latitudeDeg: 47.23 },
+  attitude: { quaternion: [1, 0, 0, 0] },
+  drift: { terms: [{ powers: [0, 0, 0], coefficients: [1e-6, 0, 0] }] },
+  output: { tEndS: 10, stepS: 1 },
+};
+export const call = () => api.predictDrift({ predictionRequest: byQuaternion });
+"""
+
+
+@pytest.mark.java
+@pytest.mark.skipif(shutil.which("java") is None, reason="Java is not installed")
+@pytest.mark.skipif(shutil.which("npm") is None, reason="npm is not installed")
+def test_typescript_client_compiles_with_tsc(server: Server, tmp_path: Path) -> None:
+    """The typescript-fetch client and a call with a quaternion attitude, no key, type-check
+    under tsc --strict (TypeScript from the npm registry)."""
+    spec = tmp_path / "openapi.json"
+    spec.write_bytes(httpx.get(f"{server.base_url}/openapi.json", timeout=10).content)
+    out = tmp_path / "ts"
+    cli = str(BIN / "openapi-generator-cli")
+    _run([cli, "generate", "-g", "typescript-fetch", "-i", str(spec), "-o", str(out)], tmp_path)
+    (out / "usage.ts").write_text(USAGE_TS)
+    _run(["npm", "install", "--silent", "--no-save", "--no-audit", "typescript@5"], out)
+    _run(
+        [
+            str(out / "node_modules" / ".bin" / "tsc"),
+            "--noEmit",
+            "--strict",
+            "--target",
+            "es2020",
+            "--lib",
+            "es2020,dom",
+            "--moduleResolution",
+            "node",
+            "usage.ts",
+        ],
+        out,
+    )
