@@ -184,3 +184,14 @@ async def test_unknown_method_is_422(api: httpx.AsyncClient, seed_request: dict[
     response = await api.post("/v1/predictions", json=seed_request | {"method": "fast"})
     assert response.status_code == 422
     assert response.json()["errors"][0]["loc"] == ["body", "method"]
+
+
+async def test_a_null_quaternion_is_refused(
+    api: httpx.AsyncClient, seed_request: dict[str, Any]
+) -> None:
+    request = copy.deepcopy(seed_request)
+    request["attitude"] = {"yaw_deg": 10.0, "quaternion": None}
+    response = await api.post("/v1/predictions", json=request)
+    assert response.status_code == 422
+    error = response.json()["errors"][0]
+    assert error["loc"] == ["body", "attitude", "quaternion"] and error["type"] == "quaternion_null"
