@@ -12,7 +12,8 @@ from app.predictions import PredictionService
 __all__ = ["ServiceDep"]
 
 
-def get_service(request: Request) -> PredictionService:
+async def get_service(request: Request) -> PredictionService:
+    # async: a plain function dependency would cost a thread hop on every request.
     service: PredictionService = request.app.state.service
     return service
 

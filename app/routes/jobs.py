@@ -35,7 +35,7 @@ MAX_WAIT_S = 60.0
 SSE_HEARTBEAT_S = 15.0
 
 
-def get_jobs(request: Request) -> JobService:
+async def get_jobs(request: Request) -> JobService:
     jobs: JobService = request.app.state.jobs
     return jobs
 
