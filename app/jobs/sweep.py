@@ -30,6 +30,7 @@ from api_schemas import FieldError, InvalidRequest, Limits
 from api_schemas.jobs import SweepRequest
 from api_schemas.request import parse_prediction_request
 from api_schemas.to_core import CoreRequest, to_core_request
+from api_schemas.units import M_S2_PER_ACCELERATION_UNIT, RAD_S_PER_RATE_UNIT
 from app.compute.tasks import contract_errors
 
 __all__ = [
@@ -164,6 +165,31 @@ def _report_indices(request: CoreRequest, report_times_s: list[float] | None) ->
     return out
 
 
+def _in_base_units(
+    covariance: list[list[float]],
+    parameters: list[dict[str, Any]],
+    identification: dict[str, Any],
+    drift: dict[str, Any],
+) -> list[list[float]]:
+    """An identification's covariance (in its own ``rate_unit`` per ``acceleration_unit`` to each
+    term's order) in the units of the sweep's base drift, where the samples are added.
+
+    ``K_base = K_id (R_id / R_base) (A_base / A_id)^order`` with ``R`` the rate unit and ``A`` the
+    acceleration unit in SI, so each covariance entry scales by the product of its two factors.
+    """
+    rate_id = RAD_S_PER_RATE_UNIT[identification.get("rate_unit", "rad/s")]
+    accel_id = M_S2_PER_ACCELERATION_UNIT[identification.get("acceleration_unit", "m/s^2")]
+    rate_base = RAD_S_PER_RATE_UNIT[drift.get("rate_unit", "rad/s")]
+    accel_base = M_S2_PER_ACCELERATION_UNIT[drift.get("acceleration_unit", "m/s^2")]
+    scale = np.array(
+        [(rate_id / rate_base) * (accel_base / accel_id) ** sum(p["powers"]) for p in parameters]
+    )
+    scaled: list[list[float]] = (
+        np.asarray(covariance, dtype=np.float64) * np.outer(scale, scale)
+    ).tolist()
+    return scaled
+
+
 def _parameter_slots(
     base: dict[str, Any], parameters: list[dict[str, Any]] | None, loc: Loc
 ) -> list[tuple[int, int]]:
@@ -282,6 +308,7 @@ def build_plan(
                     "the identification leaves some parameters not estimable (null covariance)",
                     "not_estimable",
                 )
+            covariance = _in_base_units(covariance, parameters, found, sweep.base["drift"])
         assert covariance is not None
         slots = _parameter_slots(sweep.base, parameters, loc)
         sqrt = _covariance_sqrt(covariance, len(slots), (*loc, "covariance"))

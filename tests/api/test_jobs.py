@@ -317,3 +317,26 @@ async def test_job_metrics(jobs_api: httpx.AsyncClient) -> None:
     assert 'gyrodrift_jobs{status="succeeded"}' in text
     assert "gyrodrift_job_queue_depth" in text
     assert 'gyrodrift_job_duration_seconds_count{kind="sweep"}' in text
+
+
+def test_an_identifications_covariance_is_taken_into_the_bases_units() -> None:
+    """An identification in deg/h and g, a sweep base in rad/s and m/s^2: each parameter's
+    standard error scales by (deg/h in rad/s) / g^order."""
+    import math
+
+    from app.jobs.sweep import _in_base_units
+
+    parameters = [{"powers": [0, 0, 0], "axis": "x"}, {"powers": [1, 0, 0], "axis": "y"}]
+    covariance = [[4.0, 1.0], [1.0, 9.0]]
+    found = {"rate_unit": "deg/h", "acceleration_unit": "g"}
+    base = {"terms": []}  # rad/s and m/s^2 by default
+    out = _in_base_units(covariance, parameters, found, base)
+    r = math.pi / 180.0 / 3600.0
+    s = [r, r / 9.80665]
+    for i in range(2):
+        for j in range(2):
+            assert out[i][j] == pytest.approx(covariance[i][j] * s[i] * s[j], rel=1e-15)
+    same = _in_base_units(
+        covariance, parameters, found, {"rate_unit": "deg/h", "acceleration_unit": "g"}
+    )
+    assert same == covariance
