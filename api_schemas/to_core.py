@@ -350,6 +350,9 @@ def to_core_request(req: PredictionRequest, limits: Limits) -> CoreRequest:
         "t_s": t_out,
         "method": req.method,
         "compare": req.compare,
+        # What was done to the request as written is in the document, so it is in the key: a
+        # normalized quaternion and the exact attitude it normalizes to are two documents.
+        "notes": notes,
         # Options that cannot change the answer are left out, so they do not split the cache.
         "tolerance": req.tolerance if analytic_used else None,
         "representation": req.representation if analytic_used else None,

@@ -195,3 +195,18 @@ async def test_a_null_quaternion_is_refused(
     assert response.status_code == 422
     error = response.json()["errors"][0]
     assert error["loc"] == ["body", "attitude", "quaternion"] and error["type"] == "quaternion_null"
+
+
+async def test_a_normalized_quaternion_keeps_its_note_whatever_came_first(
+    api: httpx.AsyncClient, seed_request: dict[str, Any]
+) -> None:
+    exact = copy.deepcopy(seed_request)
+    exact["site"]["latitude_deg"] = 12.345
+    exact["attitude"] = {"yaw_deg": 0.0}
+    typed = copy.deepcopy(exact)
+    typed["attitude"] = {"quaternion": [1.0002, 0.0, 0.0, 0.0]}
+    first = await _predict(api, exact)
+    second = await _predict(api, typed)
+    assert first["notes"] == [] and len(second["notes"]) == 1
+    assert first["id"] != second["id"]
+    assert first["drift_angle_rad"] == second["drift_angle_rad"]  # the same attitude
