@@ -25,6 +25,11 @@ PHASE_PER_WINDOW = 1.0
 MIN_NODES = 5
 
 
+SHORT_NODES = 3
+"""Nodes of a window that is short against every time scale of a static, step or linear
+history (:func:`_short_window_nodes`): Simpson's rule, exact for cubics."""
+
+
 MAX_NODES_PER_WINDOW = 32
 
 
@@ -102,7 +107,69 @@ def _plan(problem: CompiledModel, t_end: float) -> _Plan:
     while m < MAX_NODES_PER_WINDOW and (0.5 * x) ** m / math.factorial(m) > 1e-14:
         m += 1
     n = int(min(max(p + m, MIN_NODES), MAX_NODES_PER_WINDOW))
+    if p <= SHORT_NODES - 1 and _short_window_nodes(problem, edges, x, omega_s, nu_max):
+        n = SHORT_NODES
     return _Plan(edges, n, rate_l, nu_max)
+
+
+def _short_window_nodes(
+    problem: CompiledModel, edges: FloatArray, x: float, omega_s: float, nu_max: float
+) -> bool:
+    """Whether :data:`SHORT_NODES` Lobatto nodes resolve every window (static, step or linear
+    history, drift polynomial of degree at most 2).
+
+    In a window of half length ``h/2`` and ``s = 2 (t - mid)/h``, the specific force is
+    ``f0 + f1 s`` (``|f0| <= a``, the largest sample; ``|f1| <= r``, the largest half-window
+    change) turned by a rotation of phase at most ``x`` over the half window, whose ``j``-th
+    Chebyshev coefficient is below ``(x/2)^j / j!``. A monomial of degree ``d`` with
+    coefficient vector ``c`` then has a degree-``k`` part below ``|c| C(d, k) a^(d-k) r^k``
+    (``B_k`` summed over monomials), and the degree-``j`` Chebyshev coefficient of the
+    integrand is below ``T_j = sum_k B_k (x/2)^(j-k) / (j-k)!``. Two conditions:
+
+    * the window integrals (which chain into every later value) are Simpson's, exact to degree
+      3: ``T_4 <= 1e-14 nu_max``, the bound the plan puts on every window's neglected content;
+    * inside a window the interpolant's error is below ``T_3 h/2`` in angle: at most what the
+      solver's a-posteriori check (``RESOLUTION = 1e-13`` of the rate) admits in a full-phase
+      window of ``h = PHASE_PER_WINDOW / omega_s``: ``T_3 h <= 1e-13 nu_max PHASE / omega_s``.
+    """
+    hist = problem.history
+    if hist.kind == "cubic" or edges.size < 2 or x <= 0.0 or nu_max <= 0.0:
+        return False
+    if _degree(problem) > 2 or 0.5 * x > 1e-4:
+        return False
+    v = hist.values
+    a = math.sqrt(float(np.einsum("ij,ij->i", v, v).max()))
+    h = np.diff(edges)
+    r = 0.0
+    if hist.kind == "linear" and hist.t_s.size > 1:
+        dv = np.diff(v, axis=0)
+        slope = np.sqrt(np.einsum("ij,ij->i", dv, dv)) / np.diff(hist.t_s)
+        r = 0.5 * float(slope.max()) * float(h.max())
+        # The last piece extrapolates linearly past the last sample.
+        a += float(slope[-1]) * max(0.0, float(edges[-1]) - float(hist.t_s[-1]))
+    poly = problem.polynomial
+    coef = np.linalg.norm(poly.coefficients, axis=1)
+    deg = poly.powers.sum(axis=1)
+    bk = [
+        float(
+            sum(
+                c * math.comb(int(d), k) * a ** (int(d) - k) * r**k
+                for c, d in zip(coef, deg, strict=True)
+                if d >= k
+            )
+        )
+        for k in range(3)
+    ]
+    y = 0.5 * x
+
+    def bound(j: int) -> float:
+        return sum(bk[k] * y ** (j - k) / math.factorial(j - k) for k in range(3))
+
+    h_max = float(h.max())
+    return (
+        bound(4) <= 1e-14 * nu_max
+        and bound(3) * h_max <= 1e-13 * nu_max * PHASE_PER_WINDOW / omega_s
+    )
 
 
 def _earth_turn(

@@ -127,6 +127,8 @@ def _iterate(
         return loc.reshape(3, -1), start
 
     def tail_check(rhs: FloatArray, scale: float) -> None:
+        if n < 4:
+            return  # too few coefficients: resolved a priori (forcing._short_window_nodes)
         tails = _tail_estimate(rhs.reshape(3, w, n) @ tail_t)
         bad = np.flatnonzero(tails > RESOLUTION * scale)
         if bad.size:
@@ -210,8 +212,23 @@ def _angle_integrals(
     scale = float(nu.max()) if nu.size else 0.0
     coef = nu @ basis.int_coef.T
     total = (nu @ basis.integrate[-1]) * half
-    tails = _tail_estimate((nu @ basis.tail.T)[None])
-    bad = np.flatnonzero(tails > RESOLUTION * scale)
+    if n == 3:
+        # Too few coefficients for a tail estimate: ``nu`` on the 5 nested Lobatto nodes from
+        # the quadratic interpolant of ``omega`` (the nodes at +-1/sqrt 2 are new), checked.
+        fine = _basis(5)
+        om3 = omega.reshape(3, w, 3)
+        lag = (cheb.chebvander(fine.x[[1, 3]], 2) @ np.linalg.inv(cheb.chebvander(basis.x, 2))).T
+        om_mid = om3 @ lag  # (3, w, 2)
+        nu_f = np.empty((w, 5))
+        nu_f[:, 0::2] = nu
+        nu_f[:, 1::2] = np.sqrt(om_mid[0] ** 2 + om_mid[1] ** 2 + om_mid[2] ** 2)
+        tails = _tail_estimate((nu_f @ fine.tail.T)[None])
+        if not np.any(tails > RESOLUTION * scale):
+            return (nu_f @ fine.integrate[-1]) * half, nu_f @ fine.int_coef.T, 0
+        bad = np.arange(w)
+    else:
+        tails = _tail_estimate((nu @ basis.tail.T)[None])
+        bad = np.flatnonzero(tails > RESOLUTION * scale)
     if bad.size == 0:
         return total, coef, 0
     width = (n - 1) * 2**ANGLE_LEVELS + 2
