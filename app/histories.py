@@ -157,6 +157,8 @@ def _slow_scan(rows: list[tuple[int, str]], order: list[int]) -> FloatArray:
         for j, position in enumerate(order):
             cell = cells[position].strip()
             try:
+                if "_" in cell:  # Python's float() takes 1_000: a typo or a separator, here
+                    raise ValueError(cell)
                 value = float(cell)
             except ValueError:
                 raise _error(
@@ -193,9 +195,12 @@ def parse_history_csv(
     if len(rows) > max_samples:
         raise _error(None, None, f"{len(rows)} samples; at most {max_samples} allowed", "too_long")
     values: FloatArray | None = None
+    body = "\n".join(line for _, line in rows)
     try:
+        if "_" in body:  # digit separators are not numbers here: the slow scan says where
+            raise ValueError("_")
         parsed = np.loadtxt(
-            io.StringIO("\n".join(line for _, line in rows)),
+            io.StringIO(body),
             delimiter=",",
             dtype=np.float64,
             ndmin=2,

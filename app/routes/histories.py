@@ -62,7 +62,19 @@ _REQUEST_BODY = {
 def _check_csv_headers(request: Request) -> None:
     types = request.headers.getlist("content-type")
     media = types[0].split(";")[0].strip().lower() if len(types) == 1 else ""
-    if len(types) > 1 or (types and media not in ("text/csv", "text/plain", "")):
+    charset = next(
+        (
+            part.split("=", 1)[1].strip().strip('"').lower()
+            for part in (types[0].split(";")[1:] if len(types) == 1 else [])
+            if part.strip().lower().startswith("charset=")
+        ),
+        "utf-8",
+    )
+    if (
+        len(types) > 1
+        or (types and media not in ("text/csv", "text/plain", ""))
+        or charset not in ("utf-8", "us-ascii")
+    ):
         raise ProblemException(
             415,
             "Unsupported Media Type",

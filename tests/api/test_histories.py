@@ -179,3 +179,19 @@ async def test_history_must_still_cover_the_horizon(api: httpx.AsyncClient) -> N
     response = await api.post("/v1/predictions", json=_request({"history_id": short["id"]}))
     assert response.status_code == 422
     assert response.json()["errors"][0]["loc"] == ["body", "acceleration", "t_s"]
+
+
+async def test_digit_separators_and_other_charsets_are_refused(api: httpx.AsyncClient) -> None:
+    good = "t_s,a_n,a_e,a_d\n0,0,0,-9.8\n1,0,0,-9.8\n"
+    typo = good.replace("1,0,0,-9.8", "1,1_000,0,-9.8")
+    response = await api.post(
+        "/v1/histories", content=typo.encode(), headers={"content-type": "text/csv"}
+    )
+    assert response.status_code == 422
+    assert response.json()["errors"][0]["loc"][-1] == "a_n"
+    utf16 = await api.post(
+        "/v1/histories",
+        content=good.encode("utf-16"),
+        headers={"content-type": "text/csv; charset=utf-16"},
+    )
+    assert utf16.status_code == 415
