@@ -301,3 +301,55 @@ def test_loose_tolerance_takes_fewer_sweeps() -> None:
     loose = solve_picard(problem, t, tol=1e-6)
     assert loose.stats["sweeps"] < tight.stats["sweeps"]
     assert deviations(loose, tight)["phi"] <= 1e-6
+
+
+def _bench_drift() -> core.DriftPolynomial:
+    """Biases of hundredths of deg/h, 0.1 deg/h/g sensitivities and a g^2 term (degree 2)."""
+    deg_h = np.pi / 180.0 / 3600.0
+    k1 = 0.1 * deg_h / G
+    powers = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1], [0, 0, 2]])
+    coefficients = np.array(
+        [
+            [0.05 * deg_h, -0.03 * deg_h, 0.02 * deg_h],
+            [k1, 0.2 * k1, -0.1 * k1],
+            [-0.2 * k1, 1.2 * k1, 0.3 * k1],
+            [0.1 * k1, -0.3 * k1, 0.8 * k1],
+            [0.01 * deg_h / G**2, 0.005 * deg_h / G**2, -0.01 * deg_h / G**2],
+        ]
+    )
+    return core.DriftPolynomial(powers, coefficients)
+
+
+def _noisy_history(samples: int, t_end: float) -> core.PlatformModel:
+    rng = np.random.default_rng(7)
+    t_h = np.linspace(0.0, t_end, samples)
+    a = np.array([0.0, 0.0, -G]) + 0.01 * rng.standard_normal((samples, 3))
+    return with_history(t_h, a, "linear", drift=_bench_drift())
+
+
+def test_short_linear_windows_take_three_nodes() -> None:
+    """0.01 s between linear samples: 3 nodes, and the reference (restarted at every kink)."""
+    sol = check_against_reference(_noisy_history(501, 5.0), np.linspace(0.0, 5.0, 101), 1e-11)
+    assert sol.stats["nodes_per_window"] == 3.0
+    assert sol.stats["angle_unresolved"] == 0.0
+
+
+def test_three_nodes_agree_with_five(monkeypatch: pytest.MonkeyPatch) -> None:
+    """On 2e4 short windows, 3 nodes against 5 (whose Chebyshev tails the solver checks)."""
+    problem = compile_model(_noisy_history(20_001, 200.0))
+    t = np.linspace(0.0, 200.0, 401)
+    three = solve_picard(problem, t)
+    monkeypatch.setattr(core.methods.picard.forcing, "_short_window_nodes", lambda *a: False)
+    five = solve_picard(problem, t)
+    assert (three.stats["nodes_per_window"], five.stats["nodes_per_window"]) == (3.0, 5.0)
+    assert max(deviations(three, five).values()) <= 1e-13
+
+
+def test_fast_loads_keep_more_nodes() -> None:
+    """A 2 g load turning at 6 rpm changes too much inside a 1 s window for 3 nodes."""
+    t_h = np.arange(0.0, 61.0)
+    w = 0.2 * np.pi
+    a = np.stack([2 * G * np.cos(w * t_h), 2 * G * np.sin(w * t_h), -G + 0 * t_h], axis=1)
+    model = with_history(t_h, a, "linear", drift=_bench_drift())
+    sol = check_against_reference(model, np.arange(0.0, 60.5, 0.5))
+    assert sol.stats["nodes_per_window"] >= 5.0
