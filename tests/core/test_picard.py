@@ -353,3 +353,18 @@ def test_fast_loads_keep_more_nodes() -> None:
     model = with_history(t_h, a, "linear", drift=_bench_drift())
     sol = check_against_reference(model, np.arange(0.0, 60.5, 0.5))
     assert sol.stats["nodes_per_window"] >= 5.0
+
+
+def test_node_forces_of_short_linear_windows_match_the_model() -> None:
+    """The folded evaluation of windows turning less than 1e-4 rad with the Earth."""
+    t_h = np.linspace(0.0, 10.0, 11)
+    a = np.stack([np.sin(t_h), np.cos(t_h / 3.0), -G + 0.1 * t_h], axis=1)
+    problem = compile_model(with_history(t_h, a, "linear"))
+    edges = np.union1d(np.linspace(0.0, 10.0, 41), t_h)
+    lo, hi = edges[:-1], edges[1:]
+    x = core.methods.picard.basis._basis(3).x
+    t = lo[:, None] + (x[None, :] + 1.0) * (0.5 * (hi - lo))[:, None]
+    got = core.methods.picard.forcing._force_at_nodes(problem, lo, hi, t, problem.earth_parts)
+    want = problem.specific_force_p0(t[:, 1].ravel())  # the middles: inside one piece each
+    got_mid = got.reshape(3, lo.size, 3)[:, :, 1].T
+    np.testing.assert_allclose(got_mid, want, rtol=1e-14, atol=1e-14 * G)

@@ -205,6 +205,10 @@ def _force_at_nodes(
         return np.asarray(u[0][:, None] + cos * u[1][:, None] + sin * u[2][:, None])
     knots = hist.t_s
     n = t.shape[1]
+    rate = problem.rate_rad_s
+    d_turn = rate * (t - a[:, None])
+    if hist.kind == "linear" and d_turn.size and float(np.abs(d_turn).max()) <= 1e-4:
+        return _force_linear_short(problem, a, bnd, t, parts, d_turn)
     if hist.kind == "previous":
         idx = np.clip(np.searchsorted(knots, a, side="right") - 1, 0, knots.size - 1)
         acc = np.repeat(hist.values[idx].T, n, axis=1)  # (3, w * n)
@@ -224,6 +228,49 @@ def _force_at_nodes(
     out += cos * (parts[1] @ acc)
     out += sin * (parts[2] @ acc)
     return np.asarray(out)
+
+
+def _force_linear_short(
+    problem: CompiledModel,
+    a: FloatArray,
+    bnd: FloatArray,
+    t: FloatArray,
+    parts: FloatArray,
+    d_turn: FloatArray,
+) -> FloatArray:
+    """:func:`_force_at_nodes` of a linear history in windows whose Earth turn ``d_turn``
+    (w, n) is at most 1e-4 rad: with ``A = v + s (t - t_k)`` in the window's piece,
+    ``E_g^T b = U0 + cos U1 + sin U2`` (``U_i = parts[i] A``), and the Earth angle at a node
+    the window start's plus ``d``, the window's 3-vectors absorb ``cos`` and ``sin`` of its start:
+    ``b = (U0_v + dt U0_s) + cd (A_v + dt A_s) + sd (B_v + dt B_s)`` with
+    ``cd = cos d``, ``sd = sin d`` by their series (truncation below 1e-17 at 1e-4 rad)."""
+    hist = problem.history
+    knots = hist.t_s
+    lo = max(int(np.searchsorted(knots, a[0], side="right")) - 1, 0)
+    hi = int(np.searchsorted(knots, bnd[-1], side="right")) + 1
+    mid = 0.5 * (a + bnd)
+    seg = lo + np.searchsorted(knots[lo:hi], mid, side="right") - 1
+    seg = np.clip(seg, 0, knots.size - 2)
+    v = hist.values
+    k0 = knots[seg]
+    slope = (v[seg + 1] - v[seg]) / (knots[seg + 1] - k0)[:, None]  # (w, 3)
+    p9 = parts.reshape(9, 3)
+    pv = p9 @ v[seg].T  # (9, w)
+    ps = p9 @ slope.T
+    ang = problem.rate_rad_s * a
+    c0, s0 = np.cos(ang), np.sin(ang)
+    av = c0 * pv[3:6] + s0 * pv[6:9]
+    bv = c0 * pv[6:9] - s0 * pv[3:6]
+    as_ = c0 * ps[3:6] + s0 * ps[6:9]
+    bs = c0 * ps[6:9] - s0 * ps[3:6]
+    dt = (t - k0[:, None])[None]  # (1, w, n)
+    d2 = d_turn * d_turn
+    cd = (1.0 - 0.5 * d2)[None]
+    sd = (d_turn * (1.0 - d2 / 6.0))[None]
+    out = pv[0:3, :, None] + dt * ps[0:3, :, None]
+    out += cd * (av[:, :, None] + dt * as_[:, :, None])
+    out += sd * (bv[:, :, None] + dt * bs[:, :, None])
+    return np.asarray(out.reshape(3, -1))
 
 
 def _force_at_times(problem: CompiledModel, t: FloatArray) -> FloatArray:
