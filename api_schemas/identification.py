@@ -34,7 +34,7 @@ from api_schemas.cache_key import DOCUMENT_VERSION, cache_key
 from api_schemas.errors import FieldError, InvalidRequest
 from api_schemas.limits import Limits
 from api_schemas.request import (
-    AccelerationHistory,
+    AccelerationInput,
     Attitude,
     Site,
     parse_document,
@@ -179,8 +179,12 @@ class Experiment(_Strict):
 
     name: str = Field(min_length=1, max_length=100, description="Name, unique in the request.")
     attitude: Attitude = Field(default_factory=Attitude)
-    acceleration: AccelerationHistory | None = Field(
-        None, description="Specific-force history in NED; omitted: at rest, (0, 0, -gravity)."
+    acceleration: AccelerationInput | None = Field(
+        None,
+        description=(
+            "Specific-force history in NED, inline or by the id of an uploaded one "
+            "(history_id); omitted: at rest, (0, 0, -gravity)."
+        ),
     )
     measurements: Measurements
 
@@ -239,7 +243,7 @@ class PlannedMeasurements(_Strict):
 class PlannedExperiment(_Strict):
     name: str = Field(min_length=1, max_length=100)
     attitude: Attitude = Field(default_factory=Attitude)
-    acceleration: AccelerationHistory | None = None
+    acceleration: AccelerationInput | None = None
     measurements: PlannedMeasurements
 
 

@@ -36,6 +36,7 @@ from api_schemas.units import AccelerationUnit, RateUnit
 from core import EARTH_RATE_RAD_S
 
 __all__ = [
+    "AccelerationInput",
     "parse_document",
     "Site",
     "Attitude",
@@ -361,6 +362,14 @@ class OutputGrid(_Strict):
     )
 
 
+AccelerationInput = Annotated[
+    Annotated[AccelerationHistory, Tag(_INLINE)]
+    | Annotated[StoredAccelerationHistory, Tag(_STORED)],
+    Discriminator(_history_form),
+]
+"""An acceleration history inline, or by the id of an uploaded one (``history_id``)."""
+
+
 class PredictionRequest(_Strict):
     """A drift prediction problem: site, initial attitude, drift model, acceleration, output grid.
 
@@ -370,14 +379,7 @@ class PredictionRequest(_Strict):
     site: Site
     attitude: Attitude = Field(default_factory=Attitude)
     drift: Drift
-    acceleration: (
-        Annotated[
-            Annotated[AccelerationHistory, Tag(_INLINE)]
-            | Annotated[StoredAccelerationHistory, Tag(_STORED)],
-            Discriminator(_history_form),
-        ]
-        | None
-    ) = Field(
+    acceleration: AccelerationInput | None = Field(
         None,
         description=(
             "Specific-force history, inline or by the id of an uploaded one (history_id); "

@@ -32,6 +32,7 @@ from api_schemas import InvalidRequest
 from api_schemas.errors import FieldError
 from api_schemas.units import AccelerationUnit
 from app.cache.tiered import TieredCache
+from app.http.body import ReceivedBody
 from core.arrays import FloatArray
 
 __all__ = [
@@ -41,7 +42,8 @@ __all__ = [
     "decode_history",
     "history_key",
     "inline_history_ids",
-    "named_history_id",
+    "named_history_ids",
+    "resolve_history_ids",
     "stored_history",
     "HISTORY_KEY_PREFIX",
 ]
@@ -268,16 +270,7 @@ async def stored_history(cache: TieredCache, history_id: str) -> bytes | None:
     return None if hit is None else hit.value
 
 
-def named_history_id(body: bytes) -> str | None:
-    """The ``acceleration.history_id`` a JSON body names, or ``None`` (cheap when it names
-    none: the bytes are searched before anything is parsed)."""
-    if _HISTORY_ID not in body:
-        return None
-    try:
-        tree = orjson.loads(body)
-    except orjson.JSONDecodeError:
-        return None
-    acceleration = tree.get("acceleration") if isinstance(tree, dict) else None
+def _by_id(acceleration: Any) -> str | None:
     if (
         isinstance(acceleration, dict)
         and isinstance(acceleration.get("history_id"), str)
@@ -288,23 +281,70 @@ def named_history_id(body: bytes) -> str | None:
     return None
 
 
-def inline_history_ids(body: bytes, stored: ParsedHistory) -> bytes:
-    """``body`` with ``acceleration.history_id`` replaced by ``stored``'s samples and unit (its
-    interpolation kept; ``named_history_id`` said nothing else is beside the id).
+def _accelerations(tree: Any) -> list[dict[str, Any]]:
+    """The objects holding an ``acceleration`` in a request: the request itself (a prediction)
+    and each of its ``experiments`` (an identification or a test plan)."""
+    if not isinstance(tree, dict):
+        return []
+    holders = [tree]
+    experiments = tree.get("experiments")
+    if isinstance(experiments, list):
+        holders += [e for e in experiments if isinstance(e, dict)]
+    return [h for h in holders if "acceleration" in h]
+
+
+def named_history_ids(body: bytes) -> list[str]:
+    """The ``history_id`` values a JSON body names (cheap when it names none: the bytes are
+    searched before anything is parsed)."""
+    if _HISTORY_ID not in body:
+        return []
+    try:
+        tree = orjson.loads(body)
+    except orjson.JSONDecodeError:
+        return []
+    ids = [_by_id(h["acceleration"]) for h in _accelerations(tree)]
+    return list(dict.fromkeys(i for i in ids if i is not None))
+
+
+def inline_history_ids(body: bytes, stored: dict[str, ParsedHistory]) -> bytes:
+    """``body`` with every ``acceleration`` given by a held ``history_id`` replaced by its
+    samples and unit (its interpolation kept). Ids not in ``stored`` are left for validation to
+    refuse at their field.
 
     Numbers are written by orjson as their shortest round-trip decimals, so the body parses
-    back to the very same float64 samples and the prediction has the inline request's id.
+    back to the very same float64 samples and the result has the inline request's id.
     """
     tree = orjson.loads(body)
-    acceleration = tree["acceleration"]
-    inline: dict[str, Any] = {
-        "t_s": stored.t_s,
-        "a_n": np.ascontiguousarray(stored.a[:, 0]),
-        "a_e": np.ascontiguousarray(stored.a[:, 1]),
-        "a_d": np.ascontiguousarray(stored.a[:, 2]),
-        "unit": stored.unit,
-    }
-    if "interpolation" in acceleration:
-        inline["interpolation"] = acceleration["interpolation"]
-    tree["acceleration"] = inline
+    for holder in _accelerations(tree):
+        acceleration = holder["acceleration"]
+        history = stored.get(_by_id(acceleration) or "")
+        if history is None:
+            continue
+        inline: dict[str, Any] = {
+            "t_s": history.t_s,
+            "a_n": np.ascontiguousarray(history.a[:, 0]),
+            "a_e": np.ascontiguousarray(history.a[:, 1]),
+            "a_d": np.ascontiguousarray(history.a[:, 2]),
+            "unit": history.unit,
+        }
+        if "interpolation" in acceleration:
+            inline["interpolation"] = acceleration["interpolation"]
+        holder["acceleration"] = inline
     return orjson.dumps(tree, option=orjson.OPT_SERIALIZE_NUMPY)
+
+
+async def resolve_history_ids(cache: TieredCache, pool: Any, body: ReceivedBody) -> ReceivedBody:
+    """The body with the held histories it names by id written inline (a body in memory; a
+    body spooled to a file is over the inline size and names its samples itself)."""
+    if body.data is None:
+        return body
+    ids = named_history_ids(body.data)
+    stored: dict[str, ParsedHistory] = {}
+    for history_id in ids:
+        value = await stored_history(cache, history_id)
+        if value is not None:
+            stored[history_id] = await pool.run_in_thread(decode_history, value)
+    if not stored:
+        return body
+    data = await pool.run_in_thread(inline_history_ids, body.data, stored)
+    return ReceivedBody(len(data), data=data)

@@ -20,6 +20,7 @@ from api_schemas.identification import (
 )
 from app.cache.tiered import Layer
 from app.deps import ServiceDep
+from app.histories import resolve_history_ids
 from app.http.body import read_limited_body
 from app.http.errors import ProblemException
 from app.http.security import require_api_key
@@ -89,9 +90,10 @@ async def _read(request: Request, service: ServiceDep) -> Any:
     check_json_body_headers(
         content_types[0] if content_types else None, ",".join(encodings) if encodings else None
     )
-    return await read_limited_body(
+    body = await read_limited_body(
         request, service.max_body_bytes, service.spool, service.inline_bytes
     )
+    return await resolve_history_ids(service.cache, service.pool, body)
 
 
 def _result(key: str, document: bytes, layer: Layer | None, stored: bool | None) -> Response:

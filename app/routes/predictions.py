@@ -11,8 +11,8 @@ from starlette.responses import Response
 from api_schemas import PROBLEM_MEDIA_TYPE, SEED_SCENARIO_REQUEST, Prediction
 from app.cache.tiered import Layer
 from app.deps import ServiceDep
-from app.histories import decode_history, inline_history_ids, named_history_id, stored_history
-from app.http.body import ReceivedBody, read_limited_body
+from app.histories import resolve_history_ids
+from app.http.body import read_limited_body
 from app.http.errors import ProblemException
 from app.http.security import require_api_key
 from app.predictions import PredictionService
@@ -174,22 +174,6 @@ async def _prediction_response(
     return Response(text, media_type=f"{CSV_MEDIA_TYPE}; header=present", headers=headers)
 
 
-async def _resolve_history_id(service: PredictionService, body: ReceivedBody) -> ReceivedBody:
-    """A body naming an uploaded history by id, with the stored samples put inline (an id not
-    held is left for validation, which refuses it at acceleration.history_id)."""
-    if body.data is None:
-        return body
-    history_id = named_history_id(body.data)
-    if history_id is None:
-        return body
-    value = await stored_history(service.cache, history_id)
-    if value is None:
-        return body
-    stored = await service.pool.run_in_thread(decode_history, value)
-    data = await service.pool.run_in_thread(inline_history_ids, body.data, stored)
-    return ReceivedBody(len(data), data=data)
-
-
 _CSV_CONTENT = {
     CSV_MEDIA_TYPE: {
         "schema": {"type": "string"},
@@ -246,7 +230,7 @@ async def predict_drift(
     body = await read_limited_body(
         request, service.max_body_bytes, service.spool, service.inline_bytes
     )
-    body = await _resolve_history_id(service, body)
+    body = await resolve_history_ids(service.cache, service.pool, body)
     result = await service.predict(body)
     stored: bool | None = None
     if result.layer is None:

@@ -320,3 +320,48 @@ async def test_openapi_declares_the_operations(api: httpx.AsyncClient) -> None:
     )
     body = doc["paths"]["/v1/identifications"]["post"]["requestBody"]
     assert body["content"]["application/json"]["schema"]["$ref"].endswith("/IdentificationRequest")
+
+
+async def test_an_experiment_names_an_uploaded_history_by_id(api: httpx.AsyncClient) -> None:
+    """Issue 11: an identification (or test-plan) experiment takes ``history_id`` as a
+    prediction does, with the same result as the samples inline; an unknown id is a 422 at it."""
+    _, c, t, _, hist = truth(QUAD4, True)[-1]
+    assert hist is not None
+    f = hist.specific_force_ned_m_s2
+    rows = "\n".join(
+        ",".join(repr(float(x)) for x in (ts, *a)) for ts, a in zip(hist.t_s, f, strict=True)
+    )
+    uploaded = await api.post(
+        "/v1/histories",
+        content=f"t_s,a_n,a_e,a_d\n{rows}\n".encode(),
+        headers={"content-type": "text/csv"},
+    )
+    assert uploaded.status_code == 201, uploaded.text
+    inline = {
+        "t_s": hist.t_s.tolist(),
+        "a_n": f[:, 0].tolist(),
+        "a_e": f[:, 1].tolist(),
+        "a_d": f[:, 2].tolist(),
+    }
+
+    def plan(acceleration: dict[str, Any]) -> dict[str, Any]:
+        return {
+            "site": {"latitude_deg": 47.23},
+            "model": {"terms": [{"powers": list(p)} for p in QUAD4]},
+            "experiments": [
+                {
+                    "name": "rate-table",
+                    "attitude": _ypr(c),
+                    "acceleration": acceleration,
+                    "measurements": {"t_s": t.tolist(), "sigma_rad": SIGMA},
+                }
+            ],
+        }
+
+    by_id = await api.post("/v1/test-plans", json=plan({"history_id": uploaded.json()["id"]}))
+    written = await api.post("/v1/test-plans", json=plan(inline))
+    assert by_id.status_code == 200, by_id.text
+    assert by_id.content == written.content
+    unknown = await api.post("/v1/test-plans", json=plan({"history_id": "history-" + "0" * 64}))
+    assert unknown.status_code == 422
+    assert unknown.json()["errors"][0]["loc"][-1] == "history_id"
