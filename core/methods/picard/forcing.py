@@ -199,16 +199,17 @@ def _force_at_nodes(
     Returns component-major ``(3, w * n)``.
     """
     hist = problem.history
+    if hist.kind == "linear":
+        # The Earth turn across a window is largest at its end node.
+        d_turn = problem.rate_rad_s * (t - a[:, None])
+        if d_turn.size and float(np.abs(d_turn[:, -1]).max()) <= 1e-4:
+            return _force_linear_short(problem, a, bnd, t, parts, d_turn)
     cos, sin = _earth_turn(problem, a, t)
     if hist.kind == "static":
         u = parts @ hist.values[0]  # (3 parts, 3)
         return np.asarray(u[0][:, None] + cos * u[1][:, None] + sin * u[2][:, None])
     knots = hist.t_s
     n = t.shape[1]
-    rate = problem.rate_rad_s
-    d_turn = rate * (t - a[:, None])
-    if hist.kind == "linear" and d_turn.size and float(np.abs(d_turn).max()) <= 1e-4:
-        return _force_linear_short(problem, a, bnd, t, parts, d_turn)
     if hist.kind == "previous":
         idx = np.clip(np.searchsorted(knots, a, side="right") - 1, 0, knots.size - 1)
         acc = np.repeat(hist.values[idx].T, n, axis=1)  # (3, w * n)

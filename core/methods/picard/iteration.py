@@ -301,42 +301,61 @@ def _fill(
     """Sample outputs ``lo:hi`` (all inside ``group``, or at ``t = 0`` if ``None``)."""
     identity = bool(q[0, 0] == 1.0 and not np.any(q[0, 1:]))
     for part in chunks(lo, hi):
-        tt = t_s[part]
-        if group is None:
-            phi = np.zeros((tt.size, 3))
-            ang = np.zeros(tt.size)
-        else:
-            edges = group.edges
-            nw = edges.size - 1
-            win = np.clip(np.searchsorted(edges, tt, side="right") - 1, 0, nw - 1)
-            a = edges[win]
-            h = edges[win + 1] - a
-            with np.errstate(divide="ignore", invalid="ignore"):
-                x = np.where(h > 0.0, 2.0 * ((tt - a) / np.where(h > 0.0, h, 1.0)) - 1.0, -1.0)
-            x = np.clip(x, -1.0, 1.0)
-            tk = cheb.chebvander(x, basis.n)  # (m, n + 1)
-            half = 0.5 * h
-            phi = group.phi0[win] + half[:, None] * np.einsum(
-                "mk,jmk->mj", tk, group.phi_coef[:, win]
-            )
-            tk = cheb.chebvander(x, group.ang_coef.shape[1] - 1)
-            ang = ang_base + group.ang0[win] + half * np.einsum("mk,mk->m", tk, group.ang_coef[win])
-            near = np.flatnonzero((win == 0) & (x < -0.9))
-            if identity and near.size:
-                # From the very start the angles are tiny: the integral from -1 by Gauss
-                # quadrature keeps them at full relative precision (no cancellation).
-                xs = x[near]
-                phi[near] = half[near, None] * _integral_from_start(
-                    np.transpose(group.phi_coef[:, 0]), xs
-                )
-                ang[near] = ang_base + half[near] * _integral_from_start(group.ang_coef[0], xs)
-        qt = quat_from_rotvec(phi)
-        if not identity:
-            qt = quat_mul(q, qt)
-        b = _force_at_times(problem, tt)
-        omega_p = problem.polynomial(quat_apply_conj(qt, b))
-        out.omega_p[part] = omega_p
-        out.nu[part] = np.linalg.norm(omega_p, axis=1)
-        out.omega_i[part] = quat_apply(qt, omega_p) @ problem.c_np0.T
-        out.angle[part] = ang
-        out.phi[part] = phi if identity else quat_rotvec(qt)
+        phi, ang = _group_angles(t_s[part], group, basis, identity)
+        _fill_rates(problem, t_s, out, part, phi, ang + ang_base, q, identity)
+
+
+def _group_angles(
+    tt: FloatArray, group: _Group | None, basis: _Basis, identity: bool
+) -> tuple[FloatArray, FloatArray]:
+    """Drift rotation vector (m, 3) relative to the group's attitude and rotation angle (m,)
+    relative to the group's start, at times ``tt`` inside ``group`` (zeros if ``None``).
+    ``identity``: the group starts at the initial attitude (at ``t = 0``)."""
+    if group is None:
+        return np.zeros((tt.size, 3)), np.zeros(tt.size)
+    edges = group.edges
+    nw = edges.size - 1
+    win = np.clip(np.searchsorted(edges, tt, side="right") - 1, 0, nw - 1)
+    a = edges[win]
+    h = edges[win + 1] - a
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x = np.where(h > 0.0, 2.0 * ((tt - a) / np.where(h > 0.0, h, 1.0)) - 1.0, -1.0)
+    x = np.clip(x, -1.0, 1.0)
+    tk = cheb.chebvander(x, basis.n)  # (m, n + 1)
+    half = 0.5 * h
+    phi = group.phi0[win] + half[:, None] * np.einsum("mk,jmk->mj", tk, group.phi_coef[:, win])
+    tk = cheb.chebvander(x, group.ang_coef.shape[1] - 1)
+    ang = group.ang0[win] + half * np.einsum("mk,mk->m", tk, group.ang_coef[win])
+    near = np.flatnonzero((win == 0) & (x < -0.9))
+    if identity and near.size:
+        # From the very start the angles are tiny: the integral from -1 by Gauss
+        # quadrature keeps them at full relative precision (no cancellation).
+        xs = x[near]
+        phi[near] = half[near, None] * _integral_from_start(np.transpose(group.phi_coef[:, 0]), xs)
+        ang[near] = half[near] * _integral_from_start(group.ang_coef[0], xs)
+    return np.asarray(phi), np.asarray(ang)
+
+
+def _fill_rates(
+    problem: CompiledModel,
+    t_s: FloatArray,
+    out: OutputSeries,
+    part: slice,
+    phi: FloatArray,
+    ang: FloatArray,
+    q: FloatArray,
+    identity: bool,
+) -> None:
+    """Outputs ``part`` from the drift rotation vectors ``phi`` (m, 3) relative to ``q``
+    ((1, 4), or (m, 4) one a point; the identity if ``identity``) and the angles ``ang``."""
+    tt = t_s[part]
+    qt = quat_from_rotvec(phi)
+    if not identity:
+        qt = quat_mul(q, qt)
+    b = _force_at_times(problem, tt)
+    omega_p = problem.polynomial(quat_apply_conj(qt, b))
+    out.omega_p[part] = omega_p
+    out.nu[part] = np.linalg.norm(omega_p, axis=1)
+    out.omega_i[part] = quat_apply(qt, omega_p) @ problem.c_np0.T
+    out.angle[part] = ang
+    out.phi[part] = phi if identity else quat_rotvec(qt)

@@ -56,6 +56,8 @@ from core.methods.picard.iteration import (
     GROUP_NODES,
     MAX_GROUPS,
     _fill,
+    _fill_rates,
+    _group_angles,
     _group_breaks,
     _iterate,
     _NoContraction,
@@ -136,6 +138,8 @@ def solve_picard(problem: CompiledModel, t_s: FloatArray, *, tol: float = 1e-12)
     ang_base = 0.0
     lo = 0
     groups = 0
+    batch: list[tuple[int, int, FloatArray, FloatArray, FloatArray]] = []
+    batched = 0
     while pending:
         edges = pending.pop()
         nw = edges.size - 1
@@ -183,16 +187,44 @@ def solve_picard(problem: CompiledModel, t_s: FloatArray, *, tol: float = 1e-12)
         stats["angle_unresolved"] += group.angle_unresolved
         last = edges[-1] == t_end
         hi = t_s.size if last else int(np.searchsorted(t_s, edges[-1], side="left"))
-        _fill(problem, t_s, out, lo, hi, group, q, ang_base, basis)
+        identity = bool(q[0, 0] == 1.0 and not np.any(q[0, 1:]))
+        if identity or hi - lo > FILL_BATCH:
+            _fill(problem, t_s, out, lo, hi, group, q, ang_base, basis)
+        elif hi > lo:
+            phi, ang = _group_angles(t_s[lo:hi], group, basis, False)
+            batch.append((lo, hi, phi, ang + ang_base, q))
+            batched += hi - lo
+        if batched > FILL_BATCH or (last and batch):
+            _flush(problem, t_s, out, batch)
+            batch, batched = [], 0
         lo = hi
         q_end = quat_from_rotvec(group.phi_end[None, :])
-        identity = bool(q[0, 0] == 1.0 and not np.any(q[0, 1:]))
         q = q_end if identity else quat_mul(q, q_end)
         q /= np.linalg.norm(q)
         ang_base += group.ang_end
+    if batch:
+        _flush(problem, t_s, out, batch)
     stats["groups"] = float(groups)
     stats["nodes"] = stats["windows"] * plan.n
     return out.solution("picard", t_s, problem, stats)
+
+
+FILL_BATCH = 4096
+"""Outputs of consecutive groups (each few) are sampled together, up to this many."""
+
+
+def _flush(
+    problem: CompiledModel,
+    t_s: FloatArray,
+    out: OutputSeries,
+    batch: list[tuple[int, int, FloatArray, FloatArray, FloatArray]],
+) -> None:
+    """Rates of the contiguous outputs of consecutive groups ``(lo, hi, phi, angle, q)``."""
+    part = slice(batch[0][0], batch[-1][1])
+    phi = np.concatenate([b[2] for b in batch])
+    ang = np.concatenate([b[3] for b in batch])
+    q = np.concatenate([np.repeat(b[4], b[1] - b[0], axis=0) for b in batch])
+    _fill_rates(problem, t_s, out, part, phi, ang, q, False)
 
 
 def _fallback(problem: CompiledModel, t_s: FloatArray, stats: dict[str, float]) -> DriftSolution:
