@@ -264,14 +264,23 @@ def _force_linear_short(
     bv = c0 * pv[6:9] - s0 * pv[3:6]
     as_ = c0 * ps[3:6] + s0 * ps[6:9]
     bs = c0 * ps[6:9] - s0 * ps[3:6]
-    dt = (t - k0[:, None])[None]  # (1, w, n)
-    d2 = d_turn * d_turn
+    # Node-major (3, n, w) so that every elementwise loop runs along the windows.
+    dt = np.ascontiguousarray((t - k0[:, None]).T)[None]  # (1, n, w)
+    dn = np.ascontiguousarray(d_turn.T)
+    d2 = dn * dn
     cd = (1.0 - 0.5 * d2)[None]
-    sd = (d_turn * (1.0 - d2 / 6.0))[None]
-    out = pv[0:3, :, None] + dt * ps[0:3, :, None]
-    out += cd * (av[:, :, None] + dt * as_[:, :, None])
-    out += sd * (bv[:, :, None] + dt * bs[:, :, None])
-    return np.asarray(out.reshape(3, -1))
+    sd = (dn * (1.0 - d2 / 6.0))[None]
+    out = dt * ps[0:3, None, :]
+    out += pv[0:3, None, :]
+    tmp = dt * as_[:, None, :]
+    tmp += av[:, None, :]
+    tmp *= cd
+    out += tmp
+    np.multiply(dt, bs[:, None, :], out=tmp)
+    tmp += bv[:, None, :]
+    tmp *= sd
+    out += tmp
+    return np.ascontiguousarray(out.transpose(0, 2, 1)).reshape(3, -1)
 
 
 def _force_at_times(problem: CompiledModel, t: FloatArray) -> FloatArray:

@@ -113,18 +113,18 @@ def _iterate(
     parts = problem.earth_parts_seen_from(quat_dcm(q))
     bg = _force_at_nodes(problem, a, bnd, t, parts)
     phi = np.zeros_like(bg)
-    half_row = half[None, :, None]
+    half_nodes = np.repeat(half, n)  # flat operands: elementwise loops run over all nodes
     integrate_t = np.ascontiguousarray(basis.integrate.T)
     tail_t = np.ascontiguousarray(basis.tail.T)
 
     def integrate(rhs: FloatArray) -> tuple[FloatArray, FloatArray]:
-        loc = (rhs.reshape(3 * w, n) @ integrate_t).reshape(3, w, n)
-        loc *= half_row
-        ends = np.ascontiguousarray(loc[:, :, -1])
+        loc = (rhs * half_nodes).reshape(3 * w, n) @ integrate_t  # half constant in a window
+        ends = np.ascontiguousarray(loc[:, -1]).reshape(3, w)
         start = np.cumsum(ends, axis=1)
         start -= ends
-        loc += start[:, :, None]
-        return loc.reshape(3, -1), start
+        out = loc.reshape(3, -1)
+        out += np.repeat(start, n, axis=1)
+        return out, start
 
     def tail_check(rhs: FloatArray, scale: float) -> None:
         if n < 4:
