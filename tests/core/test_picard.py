@@ -368,3 +368,11 @@ def test_node_forces_of_short_linear_windows_match_the_model() -> None:
     want = problem.specific_force_p0(t[:, 1].ravel())  # the middles: inside one piece each
     got_mid = got.reshape(3, lo.size, 3)[:, :, 1].T
     np.testing.assert_allclose(got_mid, want, rtol=1e-14, atol=1e-14 * G)
+
+
+def test_three_node_angle_falls_back_to_finer_grids(monkeypatch: pytest.MonkeyPatch) -> None:
+    """With an unreachable resolution, nu of 3-node windows goes through the nested grids."""
+    monkeypatch.setattr(core.methods.picard.iteration, "RESOLUTION", 1e-30)
+    sol = check_against_reference(_noisy_history(201, 2.0), np.linspace(0.0, 2.0, 41), 1e-11)
+    assert sol.stats["nodes_per_window"] == 3.0
+    assert sol.stats["angle_unresolved"] > 0.0

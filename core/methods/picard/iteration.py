@@ -210,23 +210,24 @@ def _angle_integrals(
     w, n = half.size, basis.n
     nu = np.sqrt(omega[0] * omega[0] + omega[1] * omega[1] + omega[2] * omega[2]).reshape(w, n)
     scale = float(nu.max()) if nu.size else 0.0
-    coef = nu @ basis.int_coef.T
-    total = (nu @ basis.integrate[-1]) * half
     if n == 3:
         # Too few coefficients for a tail estimate: ``nu`` on the 5 nested Lobatto nodes from
         # the quadratic interpolant of ``omega`` (the nodes at +-1/sqrt 2 are new), checked.
         fine = _basis(5)
-        om3 = omega.reshape(3, w, 3)
         lag = (cheb.chebvander(fine.x[[1, 3]], 2) @ np.linalg.inv(cheb.chebvander(basis.x, 2))).T
-        om_mid = om3 @ lag  # (3, w, 2)
+        om_mid = (omega.reshape(3 * w, 3) @ lag).reshape(3, -1)  # (3, w * 2)
         nu_f = np.empty((w, 5))
         nu_f[:, 0::2] = nu
-        nu_f[:, 1::2] = np.sqrt(om_mid[0] ** 2 + om_mid[1] ** 2 + om_mid[2] ** 2)
+        nu_f[:, 1::2] = np.sqrt(
+            om_mid[0] * om_mid[0] + om_mid[1] * om_mid[1] + om_mid[2] * om_mid[2]
+        ).reshape(w, 2)
         tails = _tail_estimate((nu_f @ fine.tail.T)[None])
         if not np.any(tails > RESOLUTION * scale):
             return (nu_f @ fine.integrate[-1]) * half, nu_f @ fine.int_coef.T, 0
         bad = np.arange(w)
-    else:
+    coef = nu @ basis.int_coef.T
+    total = (nu @ basis.integrate[-1]) * half
+    if n != 3:
         tails = _tail_estimate((nu @ basis.tail.T)[None])
         bad = np.flatnonzero(tails > RESOLUTION * scale)
     if bad.size == 0:
