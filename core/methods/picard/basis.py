@@ -48,12 +48,16 @@ def _basis(n: int) -> _Basis:
     return _Basis(n, x, integrate, int_coef, vinv[-4:].copy())
 
 
-def _cross_rows(a: FloatArray, b: FloatArray) -> FloatArray:
-    """Cross product of component-major (3, m) arrays."""
-    out = np.empty_like(b)
-    np.subtract(a[1] * b[2], a[2] * b[1], out=out[0])
-    np.subtract(a[2] * b[0], a[0] * b[2], out=out[1])
-    np.subtract(a[0] * b[1], a[1] * b[0], out=out[2])
+def _cross_rows(
+    a: FloatArray, b: FloatArray, out: FloatArray | None = None, row: FloatArray | None = None
+) -> FloatArray:
+    """Cross product of component-major (3, m) arrays, into ``out`` (3, m) with the scratch
+    ``row`` (m,) if given (neither may share memory with ``a`` or ``b``)."""
+    out = np.empty_like(b) if out is None else out
+    row = np.empty_like(b[0]) if row is None else row
+    for i, j, k in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
+        np.multiply(a[j], b[k], out=out[i])
+        out[i] -= np.multiply(a[k], b[j], out=row)
     return out
 
 
@@ -63,7 +67,7 @@ series (truncation below 1e-17), above it from the closed forms."""
 
 
 def _rotation_coefficients(
-    th2: FloatArray,
+    th2: FloatArray, out: FloatArray | None = None
 ) -> tuple[FloatArray | float, FloatArray | float, FloatArray | float]:
     """``sin(t)/t``, ``(1 - cos t)/t^2`` and the Bortz ``(1 - (t/2) cot(t/2))/t^2`` at
     ``t^2 = th2``, without cancellation at small angles.
@@ -77,7 +81,15 @@ def _rotation_coefficients(
         if x_max <= 1e-17:
             return 1.0, 0.5, 1.0 / 12.0
         if x_max <= 1e-8:
-            return 1.0 - x / 6.0, 0.5 - x / 24.0, 1.0 / 12.0 + x / 720.0
+            if out is None:
+                return 1.0 - x / 6.0, 0.5 - x / 24.0, 1.0 / 12.0 + x / 720.0
+            # Into the rows of ``out`` (3, m), without temporaries.
+            for r, (c0, c1) in enumerate(
+                ((1.0, -1.0 / 6.0), (0.5, -1.0 / 24.0), (1 / 12, 1 / 720))
+            ):
+                np.multiply(x, c1, out=out[r])
+                out[r] += c0
+            return out[0], out[1], out[2]
         sa = 1.0 - x / 6.0 * (1.0 - x / 20.0 * (1.0 - x / 42.0 * (1.0 - x / 72.0)))
         sb = 0.5 * (1.0 - x / 12.0 * (1.0 - x / 30.0 * (1.0 - x / 56.0 * (1.0 - x / 90.0))))
         sc = 1.0 / 12.0 + x * (1.0 / 720.0 + x * (1.0 / 30240.0 + x / 1209600.0))

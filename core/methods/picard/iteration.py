@@ -112,19 +112,29 @@ def _iterate(
     t[:, 0], t[:, -1] = a, bnd
     parts = problem.earth_parts_seen_from(quat_dcm(q))
     bg = _force_at_nodes(problem, a, bnd, t, parts)
+    m = w * n
+    # Working arrays of the sweeps, allocated once (temporaries of this size cost more than
+    # the arithmetic): the iterate and the next, scratch rows, the Bortz right-hand side.
     phi = np.zeros_like(bg)
+    new = np.empty_like(bg)
+    buf_a = np.empty_like(bg)
+    buf_b = np.empty_like(bg)
+    rhs_buf = np.empty_like(bg)
+    row = np.empty(m)
+    th2 = np.empty(m)
+    coefs = np.empty((3, m))
     half_nodes = np.repeat(half, n)  # flat operands: elementwise loops run over all nodes
     integrate_t = np.ascontiguousarray(basis.integrate.T)
     tail_t = np.ascontiguousarray(basis.tail.T)
 
-    def integrate(rhs: FloatArray) -> tuple[FloatArray, FloatArray]:
-        loc = (rhs * half_nodes).reshape(3 * w, n) @ integrate_t  # half constant in a window
-        ends = np.ascontiguousarray(loc[:, -1]).reshape(3, w)
+    def integrate(rhs: FloatArray, out: FloatArray) -> FloatArray:
+        np.multiply(rhs, half_nodes, out=buf_a)  # half is constant in a window
+        np.matmul(buf_a.reshape(3 * w, n), integrate_t, out=out.reshape(3 * w, n))
+        ends = np.ascontiguousarray(out.reshape(3 * w, n)[:, -1]).reshape(3, w)
         start = np.cumsum(ends, axis=1)
         start -= ends
-        out = loc.reshape(3, -1)
         out += np.repeat(start, n, axis=1)
-        return out, start
+        return start
 
     def tail_check(rhs: FloatArray, scale: float) -> None:
         if n < 4:
@@ -140,23 +150,31 @@ def _iterate(
     rhs = omega
     for sweep in range(1, MAX_SWEEPS + 1):
         if sweep > 1:
-            th2 = phi[0] * phi[0] + phi[1] * phi[1] + phi[2] * phi[2]
-            sa, sb, sc = _rotation_coefficients(th2)
-            pxv = _cross_rows(phi, bg)
+            np.multiply(phi[0], phi[0], out=th2)
+            th2 += np.multiply(phi[1], phi[1], out=row)
+            th2 += np.multiply(phi[2], phi[2], out=row)
+            sa, sb, sc = _rotation_coefficients(th2, coefs)
+            pxv = _cross_rows(phi, bg, buf_a, row)
             second = float(th2.max()) > 1e-17  # second-order terms below round-off if not
-            f = bg - sa * pxv
+            f = np.multiply(pxv, sa, out=new)
+            np.subtract(bg, f, out=f)
             if second:
-                f += sb * _cross_rows(phi, pxv)  # f = Rot(phi)^T bg
+                ppv = _cross_rows(phi, pxv, buf_b, row)
+                ppv *= sb
+                f += ppv  # f = Rot(phi)^T bg
             omega = poly(f)
-            pxw = _cross_rows(phi, omega)
-            rhs = omega + 0.5 * pxw
+            pxw = _cross_rows(phi, omega, buf_a, row)
+            rhs = np.multiply(pxw, 0.5, out=rhs_buf)
+            rhs += omega
             if second:
-                rhs += sc * _cross_rows(phi, pxw)  # Bortz
-        new, start = integrate(rhs)
-        diff = new - phi
+                ppw = _cross_rows(phi, pxw, buf_b, row)
+                ppw *= sc
+                rhs += ppw  # Bortz
+        start = integrate(rhs, new)
+        diff = np.subtract(new, phi, out=buf_b)
         change = max(float(diff.max()), -float(diff.min()))
         scale = max(float(new.max()), -float(new.min()))
-        phi = new
+        phi, new = new, phi
         if not (math.isfinite(change) and math.isfinite(scale)) or scale > MAX_GROUP_ANGLE:
             raise _NoContraction
         if scale == 0.0 or change <= tol * scale:
