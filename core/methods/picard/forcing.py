@@ -138,15 +138,23 @@ def _short_window_nodes(
     if _degree(problem) > 2 or 0.5 * x > 1e-4:
         return False
     v = hist.values
-    a = math.sqrt(float(np.einsum("ij,ij->i", v, v).max()))
     h = np.diff(edges)
+    linear = hist.kind == "linear" and hist.t_s.size > 1
+    a2 = s2 = 0.0
+    step = 1 << 15  # in blocks that stay in cache
+    for i in range(0, v.shape[0], step):
+        blk = v[i : i + step + 1]
+        a2 = max(a2, float(np.einsum("ij,ij->i", blk, blk).max()))
+        if linear and blk.shape[0] > 1:
+            dv = blk[1:] - blk[:-1]
+            dt = np.diff(hist.t_s[i : i + step + 1])
+            s2 = max(s2, float((np.einsum("ij,ij->i", dv, dv) / (dt * dt)).max()))
+    a = math.sqrt(a2)
     r = 0.0
-    if hist.kind == "linear" and hist.t_s.size > 1:
-        dv = np.diff(v, axis=0)
-        slope = np.sqrt(np.einsum("ij,ij->i", dv, dv)) / np.diff(hist.t_s)
-        r = 0.5 * float(slope.max()) * float(h.max())
-        # The last piece extrapolates linearly past the last sample.
-        a += float(slope[-1]) * max(0.0, float(edges[-1]) - float(hist.t_s[-1]))
+    if linear:
+        r = 0.5 * math.sqrt(s2) * float(h.max())
+        # The last piece extrapolates linearly past the last sample (at most the largest slope).
+        a += math.sqrt(s2) * max(0.0, float(edges[-1]) - float(hist.t_s[-1]))
     poly = problem.polynomial
     coef = np.linalg.norm(poly.coefficients, axis=1)
     deg = poly.powers.sum(axis=1)
