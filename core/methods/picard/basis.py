@@ -129,7 +129,10 @@ class _RowPolynomial:
         self.coefs_t = np.ascontiguousarray(coefs[~const].T)  # (3, k)
         self.max_power = [int(self.powers[:, j].max()) if self.powers.size else 0 for j in range(3)]
 
-    def __call__(self, f: FloatArray) -> FloatArray:
+    def __call__(
+        self, f: FloatArray, out: FloatArray | None = None, mono: FloatArray | None = None
+    ) -> FloatArray:
+        """``P(f)`` (3, m), into ``out`` (3, m) with the monomials in ``mono`` (k, m) if given."""
         m = f.shape[1]
         if self.powers.shape[0] == 0:
             return np.broadcast_to(self.bias, (3, m)).copy()
@@ -139,7 +142,8 @@ class _RowPolynomial:
             for _ in range(2, self.max_power[j] + 1):
                 row.append(row[-1] * f[j])
             tables.append(row)
-        mono = np.empty((self.powers.shape[0], m))
+        if mono is None:
+            mono = np.empty((self.powers.shape[0], m))
         for k, pw in enumerate(self.powers):
             factors = [tables[j][pw[j] - 1] for j in range(3) if pw[j] > 0]
             if len(factors) == 1:
@@ -148,6 +152,6 @@ class _RowPolynomial:
                 np.multiply(factors[0], factors[1], out=mono[k])
                 for extra in factors[2:]:
                     mono[k] *= extra
-        out = self.coefs_t @ mono
+        out = np.matmul(self.coefs_t, mono, out=out)
         out += self.bias
         return np.asarray(out)

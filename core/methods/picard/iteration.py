@@ -123,6 +123,8 @@ def _iterate(
     row = np.empty(m)
     th2 = np.empty(m)
     coefs = np.empty((3, m))
+    mono = np.empty((max(poly.powers.shape[0], 1), m))
+    omega_buf = np.empty_like(bg)
     half_nodes = np.repeat(half, n)  # flat operands: elementwise loops run over all nodes
     integrate_t = np.ascontiguousarray(basis.integrate.T)
     tail_t = np.ascontiguousarray(basis.tail.T)
@@ -162,7 +164,7 @@ def _iterate(
                 ppv = _cross_rows(phi, pxv, buf_b, row)
                 ppv *= sb
                 f += ppv  # f = Rot(phi)^T bg
-            omega = poly(f)
+            omega = poly(f, omega_buf, mono)
             pxw = _cross_rows(phi, omega, buf_a, row)
             rhs = np.multiply(pxw, 0.5, out=rhs_buf)
             rhs += omega
