@@ -14,7 +14,10 @@ Scheme
   polynomial degree in ``t`` of the integrand plus a margin from the window's phase). After the
   first sweep and at convergence, the two highest Chebyshev coefficients of the integrand in each
   window are checked against :data:`RESOLUTION` (relative to the largest rate) and unresolved
-  windows are halved.
+  windows are halved. Windows short against every time scale of a static, step or linear
+  history (the 1e6-sample case: 0.01 s) take 3 nodes (Simpson) when an a-priori bound of their
+  Chebyshev content allows (``forcing._short_window_nodes``); their ``nu`` is checked on the
+  nested 5-node grid.
 * **Groups.** Consecutive windows form a group whose estimated contraction exponent
   ``integral of L dt`` (``L`` = sensitivity of the integrand to the attitude, about ``nu/2``
   plus the rotational derivative of ``P``) is at most :data:`MAX_GROUP_TURN`, and whose node
