@@ -59,6 +59,16 @@ async def api(anyio_backend: str) -> AsyncIterator[httpx.AsyncClient]:
         yield client
 
 
+@pytest.fixture
+async def own_api(anyio_backend: str) -> AsyncIterator[httpx.AsyncClient]:
+    """An app of the test's own (computing in threads): nothing is cached before the test, so
+    it needs no unusual input to keep clear of other tests' cache entries."""
+    app = create_app(Settings(compute_processes=0))
+    async with serving(app) as client:
+        client.app = app  # type: ignore[attr-defined]
+        yield client
+
+
 SMALL_LIMITS = Settings(
     compute_processes=0,
     max_body_bytes=64 * 1024,

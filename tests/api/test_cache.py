@@ -21,8 +21,14 @@ from tests.api.conftest import serving
 pytestmark = pytest.mark.anyio
 
 
-def _fresh(seed_request: dict[str, Any], latitude_deg: float) -> dict[str, Any]:
-    """The seed request at another latitude: a key no other test uses."""
+@pytest.fixture
+def api(own_api: httpx.AsyncClient) -> httpx.AsyncClient:
+    """Each test here starts from an empty cache: an app of its own."""
+    return own_api
+
+
+def _fresh(seed_request: dict[str, Any], latitude_deg: float = 47.23) -> dict[str, Any]:
+    """The seed request on a short grid (at another latitude where a test needs two keys)."""
     request = copy.deepcopy(seed_request)
     request["site"]["latitude_deg"] = latitude_deg
     request["output"] = {"t_end_s": 100.0, "step_s": 10.0}
@@ -38,7 +44,7 @@ async def _post(api: httpx.AsyncClient, request: dict[str, Any]) -> httpx.Respon
 async def test_second_request_is_a_hit_with_identical_bytes(
     api: httpx.AsyncClient, seed_request: dict[str, Any]
 ) -> None:
-    request = _fresh(seed_request, 11.5)
+    request = _fresh(seed_request)
     first = await _post(api, request)
     second = await _post(api, request)
     assert first.headers["x-cache"] == "miss"
@@ -53,7 +59,7 @@ async def test_second_request_is_a_hit_with_identical_bytes(
 async def test_defaults_written_out_share_the_id(
     api: httpx.AsyncClient, seed_request: dict[str, Any]
 ) -> None:
-    minimal = _fresh(seed_request, 12.5)
+    minimal = _fresh(seed_request)
     del minimal["tolerance"], minimal["compare"], minimal["site"]["height_m"]
     explicit = copy.deepcopy(minimal) | {
         "tolerance": 0.01,
@@ -74,7 +80,7 @@ async def test_defaults_written_out_share_the_id(
 async def test_reordered_terms_and_regular_vs_explicit_grid_share_the_id(
     api: httpx.AsyncClient, seed_request: dict[str, Any]
 ) -> None:
-    a = _fresh(seed_request, 13.5)
+    a = _fresh(seed_request)
     b = copy.deepcopy(a)
     b["drift"]["terms"].reverse()
     b["output"] = {"t_s": [10.0 * k for k in range(11)]}
@@ -84,7 +90,7 @@ async def test_reordered_terms_and_regular_vs_explicit_grid_share_the_id(
 async def test_units_that_convert_equal_share_the_id(
     api: httpx.AsyncClient, seed_request: dict[str, Any]
 ) -> None:
-    si = _fresh(seed_request, 14.5)
+    si = _fresh(seed_request)
     si["drift"]["terms"] = [{"powers": [0, 0, 0], "coefficients": [1e-6, -8e-7, 5e-7]}]
     per_deg_h = math.pi / 180 / 3600
 
@@ -106,7 +112,7 @@ async def test_units_that_convert_equal_share_the_id(
 async def test_tolerance_does_not_split_numerical_results(
     api: httpx.AsyncClient, seed_request: dict[str, Any]
 ) -> None:
-    a = _fresh(seed_request, 15.5) | {"method": "numerical", "tolerance": 0.01}
+    a = _fresh(seed_request) | {"method": "numerical", "tolerance": 0.01}
     b = copy.deepcopy(a) | {"tolerance": 0.003, "representation": "auto"}
     c = copy.deepcopy(a) | {"method": "analytic"}
     d = copy.deepcopy(c) | {"tolerance": 0.003}
@@ -118,7 +124,7 @@ async def test_tolerance_does_not_split_numerical_results(
 async def test_id_is_sha256_hex_and_changes_with_any_input(
     api: httpx.AsyncClient, seed_request: dict[str, Any]
 ) -> None:
-    base = _fresh(seed_request, 16.5)
+    base = _fresh(seed_request)
     variants = [copy.deepcopy(base) for _ in range(4)]
     variants[1]["site"]["height_m"] = 1.0
     variants[2]["attitude"]["yaw_deg"] = 30.000001
@@ -131,7 +137,7 @@ async def test_id_is_sha256_hex_and_changes_with_any_input(
 async def test_get_by_id_and_if_none_match(
     api: httpx.AsyncClient, seed_request: dict[str, Any]
 ) -> None:
-    posted = await _post(api, _fresh(seed_request, 17.5))
+    posted = await _post(api, _fresh(seed_request))
     key = posted.json()["id"]
     got = await api.get(f"/v1/predictions/{key}")
     assert got.status_code == 200
@@ -171,7 +177,7 @@ async def test_identical_concurrent_requests_compute_once(
     api: httpx.AsyncClient, seed_request: dict[str, Any]
 ) -> None:
     service = api.app.state.service  # type: ignore[attr-defined]
-    request = _fresh(seed_request, 18.5)
+    request = _fresh(seed_request)
     request["output"] = {"t_end_s": 1000.0, "step_s": 1.0}
     before = _computations()
     responses = await asyncio.gather(*(api.post("/v1/predictions", json=request) for _ in range(8)))

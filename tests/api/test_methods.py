@@ -198,10 +198,10 @@ async def test_a_null_quaternion_is_refused(
 
 
 async def test_a_normalized_quaternion_keeps_its_note_whatever_came_first(
-    api: httpx.AsyncClient, seed_request: dict[str, Any]
+    own_api: httpx.AsyncClient, seed_request: dict[str, Any]
 ) -> None:
+    api = own_api  # an empty cache: whichever comes first is computed
     exact = copy.deepcopy(seed_request)
-    exact["site"]["latitude_deg"] = 12.345
     exact["attitude"] = {"yaw_deg": 0.0}
     typed = copy.deepcopy(exact)
     typed["attitude"] = {"quaternion": [1.0002, 0.0, 0.0, 0.0]}

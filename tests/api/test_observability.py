@@ -37,10 +37,10 @@ def _value(samples: dict[Any, float], name: str, **labels: str) -> float:
 
 
 async def test_metrics_count_requests_cache_and_compute(
-    api: httpx.AsyncClient, seed_request: dict[str, Any]
+    own_api: httpx.AsyncClient, seed_request: dict[str, Any]
 ) -> None:
+    api = own_api  # an empty cache: the first request is a miss
     request = copy.deepcopy(seed_request)
-    request["site"]["latitude_deg"] = 41.5
     request["method"] = "analytic"
     request["output"] = {"t_end_s": 1000.0, "step_s": 10.0}
     before = await _metrics(api)
@@ -94,10 +94,10 @@ def access_lines() -> Iterator[list[dict[str, Any]]]:
 
 
 async def test_one_json_line_per_request_with_the_request_id(
-    api: httpx.AsyncClient, seed_request: dict[str, Any], access_lines: list[dict[str, Any]]
+    own_api: httpx.AsyncClient, seed_request: dict[str, Any], access_lines: list[dict[str, Any]]
 ) -> None:
+    api = own_api  # an empty cache: the first request is a miss
     request = copy.deepcopy(seed_request)
-    request["site"]["latitude_deg"] = 42.5
     request["output"] = {"t_end_s": 100.0, "step_s": 10.0}
     sent = "bench-7:run/42"
     miss = await api.post("/v1/predictions", json=request, headers={"X-Request-ID": sent})
