@@ -101,7 +101,7 @@ async def test_units_that_convert_equal_share_the_id(
             if guess * per_deg_h == k:
                 return guess
             guess = math.nextafter(guess, math.inf if guess * per_deg_h < k else -math.inf)
-        pytest.skip(f"no deg/h float converts exactly to {k!r}")
+        pytest.fail(f"no deg/h float converts exactly to {k!r}: pick other coefficients")
 
     dh = copy.deepcopy(si)
     dh["drift"]["rate_unit"] = "deg/h"

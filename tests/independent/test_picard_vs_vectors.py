@@ -32,7 +32,7 @@ _ACC_UNITS = {"m/s^2": 1.0, "m/s2": 1.0, "g": G0}
 @pytest.fixture(scope="module")
 def vectors() -> dict[str, Any]:
     if not VECTORS.is_file():
-        pytest.skip(
+        pytest.fail(
             f"reference vectors not found at {VECTORS} (the shared/ folder next to the repo)"
         )
     with VECTORS.open() as fh:
