@@ -5,14 +5,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import lru_cache
 
 import numpy as np
-from numpy.polynomial import chebyshev as cheb
 from numpy.typing import NDArray
 
 from core.arrays import FloatArray
 from core.errors import WorkLimitError
+from core.methods.picard.basis import LobattoBasis, lobatto_basis
 from core.model.compiled import CompiledModel
 from core.model.frames import skew
 
@@ -30,42 +29,13 @@ PHASE_PER_WINDOW = 1.0
 
 
 @dataclass(frozen=True)
-class _Basis:
-    n: int
-    x: FloatArray
-    integrate: FloatArray  # (n, n): node values of the integral from -1 of the interpolant
-
-
-@lru_cache(maxsize=64)
-def _basis(n: int) -> _Basis:
-    j = np.arange(n)
-    x = -np.cos(np.pi * j / (n - 1))
-    x[0], x[-1] = -1.0, 1.0
-    if n % 2 == 1:
-        x[n // 2] = 0.0
-    v = cheb.chebvander(x, n - 1)
-    w = np.ones(n)
-    w[0] = w[-1] = 0.5
-    gamma = np.full(n, 0.5 * (n - 1))
-    gamma[0] = gamma[-1] = n - 1.0
-    vinv = (v * w[:, None]).T / gamma[:, None]
-    int_c = np.zeros((n + 1, n))
-    eye = np.eye(n)
-    for k in range(n):
-        int_c[:, k] = cheb.chebint(eye[k], lbnd=-1.0)
-    integrate = cheb.chebvander(x, n) @ (int_c @ vinv)
-    integrate[0] = 0.0
-    return _Basis(n, x, integrate)
-
-
-@dataclass(frozen=True)
 class _Grid:
     """Quadrature of one experiment: ``w`` windows of ``n`` nodes; node ``(i, k)`` is
     ``t_all[i * (n - 1) + k]``; reading ``r`` is at the end of window ``ends[r] - 1`` (or 0)."""
 
     problem: CompiledModel
     edges: FloatArray
-    basis: _Basis
+    basis: LobattoBasis
     t_all: FloatArray
     b: FloatArray  # (w, n, 3) specific force in initial platform axes at the nodes
     reading_nodes: NDArray[np.int64]  # index in t_all of each reading time
@@ -117,7 +87,7 @@ def _grid(problem: CompiledModel, t_read: FloatArray, degree: int, nu_max: float
     while m < MAX_NODES_PER_WINDOW and (0.5 * x) ** m / math.factorial(m) > 1e-15:
         m += 1
     n = int(min(max(degree * k_hist + m, MIN_NODES), MAX_NODES_PER_WINDOW))
-    basis = _basis(n)
+    basis = lobatto_basis(n)
     a, bnd = edges[:-1], edges[1:]
     half = 0.5 * (bnd - a)
     t = a[:, None] + (basis.x[None, :] + 1.0) * half[:, None]

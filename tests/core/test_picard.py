@@ -263,7 +263,7 @@ def test_node_forces_match_the_model() -> None:
         problem = compile_model(with_history(t_h, a, kind))
         edges = np.linspace(0.0, 100.0, 21)
         lo, hi = edges[:-1], edges[1:]
-        x = core.methods.picard.basis._basis(7).x
+        x = core.methods.picard.basis.lobatto_basis(7).x
         t = lo[:, None] + (x[None, :] + 1.0) * (0.5 * (hi - lo))[:, None]
         inner = t[:, 1:-1]
         got = core.methods.picard.forcing._force_at_nodes(problem, lo, hi, t, problem.earth_parts)
@@ -362,7 +362,7 @@ def test_node_forces_of_short_linear_windows_match_the_model() -> None:
     problem = compile_model(with_history(t_h, a, "linear"))
     edges = np.union1d(np.linspace(0.0, 10.0, 41), t_h)
     lo, hi = edges[:-1], edges[1:]
-    x = core.methods.picard.basis._basis(3).x
+    x = core.methods.picard.basis.lobatto_basis(3).x
     t = lo[:, None] + (x[None, :] + 1.0) * (0.5 * (hi - lo))[:, None]
     got = core.methods.picard.forcing._force_at_nodes(problem, lo, hi, t, problem.earth_parts)
     want = problem.specific_force_p0(t[:, 1].ravel())  # the middles: inside one piece each

@@ -14,7 +14,7 @@ from core.model.compiled import CompiledModel
 
 
 @dataclass(frozen=True)
-class _Basis:
+class LobattoBasis:
     """Chebyshev-Lobatto nodes on [-1, 1] (ascending) and the spectral matrices."""
 
     n: int
@@ -25,7 +25,7 @@ class _Basis:
 
 
 @lru_cache(maxsize=64)
-def _basis(n: int) -> _Basis:
+def lobatto_basis(n: int) -> LobattoBasis:
     j = np.arange(n)
     x = -np.cos(np.pi * j / (n - 1))
     x[0], x[-1] = -1.0, 1.0
@@ -45,7 +45,7 @@ def _basis(n: int) -> _Basis:
     int_coef = int_c @ vinv
     integrate = cheb.chebvander(x, n) @ int_coef
     integrate[0] = 0.0
-    return _Basis(n, x, integrate, int_coef, vinv[-4:].copy())
+    return LobattoBasis(n, x, integrate, int_coef, vinv[-4:].copy())
 
 
 def _cross_rows(

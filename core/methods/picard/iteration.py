@@ -13,11 +13,11 @@ from numpy.polynomial import chebyshev as cheb
 from core.arrays import FloatArray, IntArray
 from core.errors import WorkLimitError
 from core.methods.picard.basis import (
-    _Basis,
-    _basis,
+    LobattoBasis,
     _cross_rows,
     _rotation_coefficients,
     _RowPolynomial,
+    lobatto_basis,
 )
 from core.methods.picard.forcing import _force_at_nodes, _force_at_times, _Plan
 from core.model.compiled import CompiledModel, OutputSeries, chunks
@@ -98,7 +98,7 @@ def _iterate(
     poly: _RowPolynomial,
     edges: FloatArray,
     q: FloatArray,
-    basis: _Basis,
+    basis: LobattoBasis,
     tol: float,
 ) -> _Group:
     """Picard sweeps of one group of windows from attitude ``q`` (quaternion, (1, 4)).
@@ -220,7 +220,7 @@ of ``(n - 1) 2^l + 1`` nodes, ``l`` up to this, from the (resolved) interpolant 
 
 
 def _angle_integrals(
-    omega: FloatArray, half: FloatArray, basis: _Basis
+    omega: FloatArray, half: FloatArray, basis: LobattoBasis
 ) -> tuple[FloatArray, FloatArray, int]:
     """Integral of ``nu = |omega|`` over each window (w,), Chebyshev coefficients of its
     running integral over ``[-1, 1]`` (w, k), and the count of windows left unresolved.
@@ -233,7 +233,7 @@ def _angle_integrals(
     if n == 3:
         # Too few coefficients for a tail estimate: ``nu`` on the 5 nested Lobatto nodes from
         # the quadratic interpolant of ``omega`` (the nodes at +-1/sqrt 2 are new), checked.
-        fine = _basis(5)
+        fine = lobatto_basis(5)
         lag = (cheb.chebvander(fine.x[[1, 3]], 2) @ np.linalg.inv(cheb.chebvander(basis.x, 2))).T
         om_mid = (omega.reshape(3 * w, 3) @ lag).reshape(3, -1)  # (3, w * 2)
         nu_f = np.empty((w, 5))
@@ -258,7 +258,7 @@ def _angle_integrals(
     om3 = omega.reshape(3, w, n)
     vinv = np.linalg.inv(cheb.chebvander(basis.x, n - 1))
     for level in range(1, ANGLE_LEVELS + 1):
-        fine = _basis((n - 1) * 2**level + 1)
+        fine = lobatto_basis((n - 1) * 2**level + 1)
         interp = (cheb.chebvander(fine.x, n - 1) @ vinv).T  # (n, fine.n)
         om_f = om3[:, bad] @ interp  # (3, bad, fine.n)
         nu_f = np.sqrt(om_f[0] ** 2 + om_f[1] ** 2 + om_f[2] ** 2)
@@ -317,7 +317,7 @@ def _fill(
     group: _Group | None,
     q: FloatArray,
     ang_base: float,
-    basis: _Basis,
+    basis: LobattoBasis,
 ) -> None:
     """Sample outputs ``lo:hi`` (all inside ``group``, or at ``t = 0`` if ``None``)."""
     identity = bool(q[0, 0] == 1.0 and not np.any(q[0, 1:]))
@@ -327,7 +327,7 @@ def _fill(
 
 
 def _group_angles(
-    tt: FloatArray, group: _Group | None, basis: _Basis, identity: bool
+    tt: FloatArray, group: _Group | None, basis: LobattoBasis, identity: bool
 ) -> tuple[FloatArray, FloatArray]:
     """Drift rotation vector (m, 3) relative to the group's attitude and rotation angle (m,)
     relative to the group's start, at times ``tt`` inside ``group`` (zeros if ``None``).

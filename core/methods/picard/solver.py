@@ -53,7 +53,7 @@ import numpy as np
 
 from core.arrays import FloatArray
 from core.errors import InputError, WorkLimitError
-from core.methods.picard.basis import _basis, _RowPolynomial
+from core.methods.picard.basis import _RowPolynomial, lobatto_basis
 from core.methods.picard.forcing import MAX_NODES, MIN_NODES, _plan
 from core.methods.picard.iteration import (
     GROUP_NODES,
@@ -124,10 +124,10 @@ def solve_picard(problem: CompiledModel, t_s: FloatArray, *, tol: float = 1e-12)
     }
     q = np.array([[1.0, 0.0, 0.0, 0.0]])
     if t_end == 0.0:
-        _fill(problem, t_s, out, 0, t_s.size, None, q, 0.0, _basis(MIN_NODES))
+        _fill(problem, t_s, out, 0, t_s.size, None, q, 0.0, lobatto_basis(MIN_NODES))
         return out.solution("picard", t_s, problem, stats)
     plan = _plan(problem, t_end)
-    basis = _basis(plan.n)
+    basis = lobatto_basis(plan.n)
     poly = _RowPolynomial(problem)
     stats["nodes_per_window"] = float(plan.n)
     if (plan.edges.size - 1) * plan.n > MAX_NODES:
