@@ -9,18 +9,15 @@ service is refused and recorded; console errors and page errors are recorded too
 from __future__ import annotations
 
 import os
-import socket
-import subprocess
-import sys
-import time
 from collections.abc import AsyncIterator, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 from urllib.parse import urlsplit
 
-import httpx
 import pytest
+
+from tests.e2e.conftest import start_server, stop_server
 
 CHROMIUM = Path(os.environ.get("GYRODRIFT_TEST_CHROMIUM", "/usr/bin/chromium"))
 ARTIFACTS = Path(__file__).resolve().parent / "artifacts"
@@ -48,16 +45,10 @@ def anyio_backend() -> str:
     return "asyncio"
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
 @pytest.fixture(scope="session")
 def server() -> Iterator[str]:
     """``python -m uvicorn app.main:app`` on a free local port (computing in threads)."""
-    yield from _serve({}, "server.log")
+    yield from _serve({}, "the page tests")
 
 
 BENCH_KEY = "bench-key"
@@ -66,62 +57,27 @@ BENCH_KEY = "bench-key"
 @pytest.fixture(scope="session")
 def keyed_server() -> Iterator[str]:
     """The same, configured with the API key ``BENCH_KEY`` (so /docs must send it)."""
-    yield from _serve({"GYRODRIFT_API_KEYS": BENCH_KEY}, "keyed-server.log")
+    yield from _serve({"GYRODRIFT_API_KEYS": BENCH_KEY}, "the keyed /docs tests")
 
 
-def _serve(extra_env: dict[str, str], log_name: str) -> Iterator[str]:
+def _serve(extra_env: dict[str, str], what: str) -> Iterator[str]:
+    """One of the e2e tests' servers (``tests.e2e.conftest.start_server``), computing in threads,
+    with no Redis and no key unless ``extra_env`` sets one."""
     _require_browser()
-    port = _free_port()
+    ARTIFACTS.mkdir(exist_ok=True)
     env = {
-        **os.environ,
         "GYRODRIFT_COMPUTE_PROCESSES": "0",
         "GYRODRIFT_REDIS_URL": "",
-        "GYRODRIFT_LOG_LEVEL": "warning",
-    }
-    env.pop("GYRODRIFT_API_KEYS", None)
-    env.update(extra_env)
-    ARTIFACTS.mkdir(exist_ok=True)
-    log = (ARTIFACTS / log_name).open("wb")
-    proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "uvicorn",
-            "app.main:app",
-            "--host",
-            "127.0.0.1",
-            "--port",
-            str(port),
-            "--log-level",
-            "warning",
-        ],
-        cwd=ROOT,
-        env=env,
-        stdout=log,
-        stderr=log,
-    )
-    base = f"http://127.0.0.1:{port}"
+        "GYRODRIFT_API_KEYS": "",
+    } | extra_env
     try:
-        deadline = time.monotonic() + 30.0
-        while True:
-            try:
-                if httpx.get(f"{base}/readyz", timeout=1.0).status_code == 200:
-                    break
-            except httpx.HTTPError:
-                pass
-            if proc.poll() is not None or time.monotonic() > deadline:
-                err = (ARTIFACTS / log_name).read_text(errors="replace")
-                pytest.fail(f"the server did not start: {err[-2000:]}")
-            time.sleep(0.1)
-        yield base
+        server = start_server(env)
+    except RuntimeError as exc:
+        pytest.fail(f"the server for {what} did not start: {exc}")
+    try:
+        yield server.base_url
     finally:
-        proc.terminate()
-        try:
-            proc.wait(10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-        log.close()
+        stop_server(server)
 
 
 @dataclass
