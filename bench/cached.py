@@ -21,12 +21,9 @@ import copy
 import os
 import re
 import shutil
-import signal
-import socket
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import httpx
@@ -36,12 +33,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from api_schemas import SEED_SCENARIO_REQUEST  # noqa: E402
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
+from bench._server import free_port, start, stop  # noqa: E402
 
 
 def _wrk(url: str, args: argparse.Namespace, script: str | None = None) -> float:
@@ -65,21 +57,10 @@ def main() -> None:
     args = parser.parse_args()
     if shutil.which("wrk") is None:
         raise SystemExit("wrk is not installed (apt-get install wrk)")
-    port = _free_port()
-    env = os.environ | {"GYRODRIFT_PORT": str(port), "GYRODRIFT_LOG_LEVEL": "warning"}
-    server = subprocess.Popen([sys.executable, "-m", "app"], cwd=REPO, env=env)
+    port = free_port()
+    server = start(port)
     base = f"http://127.0.0.1:{port}"
     try:
-        deadline = time.monotonic() + 60
-        while True:
-            try:
-                if httpx.get(f"{base}/readyz", timeout=1).status_code == 200:
-                    break
-            except httpx.HTTPError:
-                pass
-            if time.monotonic() > deadline:
-                raise SystemExit("the service did not start")
-            time.sleep(0.2)
         request = copy.deepcopy(SEED_SCENARIO_REQUEST)
         request["output"] = {"t_end_s": 1000.0, "step_s": 10.0}  # 101 points
         body = orjson.dumps(request)
@@ -108,8 +89,7 @@ def main() -> None:
             print(f"{name:34} {rate:10.0f} {rate / healthz:10.2f}")
         print(f"bytes per answer: {len(first.content)} (101 points)")
     finally:
-        server.send_signal(signal.SIGTERM)
-        server.wait(timeout=30)
+        stop(server)
 
 
 if __name__ == "__main__":

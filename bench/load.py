@@ -20,9 +20,6 @@ import argparse
 import asyncio
 import copy
 import os
-import signal
-import socket
-import subprocess
 import sys
 import time
 from collections.abc import Awaitable, Callable
@@ -37,6 +34,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from api_schemas import SEED_SCENARIO_REQUEST  # noqa: E402
+from bench._server import free_port, start, stop  # noqa: E402
 
 Send = Callable[[int], Awaitable[httpx.Response]]
 
@@ -55,40 +53,6 @@ class Phase:
 
     def percentile_ms(self, q: float) -> float:
         return float(np.percentile(self.latencies_s, q) * 1e3)
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port: int = s.getsockname()[1]
-        return port
-
-
-def _start(port: int, processes: int) -> subprocess.Popen[bytes]:
-    env = os.environ | {"GYRODRIFT_COMPUTE_PROCESSES": str(processes)}
-    command = [
-        sys.executable, "-m", "uvicorn", "app.main:app", "--host", "127.0.0.1",
-        "--port", str(port), "--log-level", "warning", "--no-access-log",
-    ]  # fmt: skip
-    process = subprocess.Popen(command, cwd=REPO, env=env, start_new_session=True)
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline:
-        try:
-            if httpx.get(f"http://127.0.0.1:{port}/readyz", timeout=1).status_code == 200:
-                return process
-        except httpx.TransportError:
-            time.sleep(0.1)
-    _stop(process)
-    raise RuntimeError("the server did not become ready")
-
-
-def _stop(process: subprocess.Popen[bytes]) -> None:
-    process.send_signal(signal.SIGTERM)
-    try:
-        process.wait(timeout=15)
-    except subprocess.TimeoutExpired:
-        os.killpg(process.pid, signal.SIGKILL)
-        process.wait(timeout=5)
 
 
 async def _phase(name: str, send: Send, requests: int, concurrency: int, cap_s: float) -> Phase:
@@ -158,12 +122,12 @@ def main() -> None:
     parser.add_argument("--processes", type=int, default=2, help="GYRODRIFT_COMPUTE_PROCESSES")
     args = parser.parse_args()
 
-    port = _free_port()
-    server = _start(port, args.processes)
+    port = free_port()
+    server = start(port, {"GYRODRIFT_COMPUTE_PROCESSES": str(args.processes)})
     try:
         phases = asyncio.run(_run(args, f"http://127.0.0.1:{port}"))
     finally:
-        _stop(server)
+        stop(server)
 
     floor = phases[0]
     print(

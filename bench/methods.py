@@ -20,10 +20,6 @@ from __future__ import annotations
 import argparse
 import copy
 import math
-import os
-import signal
-import socket
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -43,6 +39,7 @@ from api_schemas import (  # noqa: E402
     parse_prediction_request,
     to_core_request,
 )
+from bench._server import free_port, start, stop  # noqa: E402
 
 G = 9.80665
 
@@ -115,31 +112,6 @@ def cases() -> dict[str, dict[str, Any]]:
     return out
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
-def _start(port: int) -> subprocess.Popen[bytes]:
-    env = os.environ | {
-        "GYRODRIFT_PORT": str(port),
-        "GYRODRIFT_LOG_LEVEL": "warning",
-        "GYRODRIFT_COMPUTE_TIMEOUT_S": "600",
-    }
-    proc = subprocess.Popen([sys.executable, "-m", "app"], cwd=REPO, env=env)
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline:
-        try:
-            if httpx.get(f"http://127.0.0.1:{port}/readyz", timeout=1).status_code == 200:
-                return proc
-        except httpx.HTTPError:
-            pass
-        time.sleep(0.2)
-    proc.kill()
-    raise SystemExit("the service did not start")
-
-
 def _scipy_solve_s(request: dict[str, Any], repeat: int) -> tuple[float, core.DriftSolution]:
     req = to_core_request(parse_prediction_request(orjson.dumps(request), Limits()), Limits())
     problem = core.model.compiled.compile_model(req.model)
@@ -179,8 +151,8 @@ def main() -> None:
     selected = cases()
     if args.only:
         selected = {k: v for k, v in selected.items() if k in args.only.split(",")}
-    port = _free_port()
-    server = _start(port)
+    port = free_port()
+    server = start(port, {"GYRODRIFT_COMPUTE_TIMEOUT_S": "600"})
     nudge = 0
     try:
         with httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=900) as client:
@@ -227,8 +199,7 @@ def main() -> None:
                         f"{_deviation(doc, ref) if ref is not None else math.nan:10.2e} {note}"
                     )
     finally:
-        server.send_signal(signal.SIGTERM)
-        server.wait(timeout=30)
+        stop(server)
 
 
 if __name__ == "__main__":

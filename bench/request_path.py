@@ -23,10 +23,7 @@ import argparse
 import copy
 import os
 import re
-import signal
-import socket
 import statistics
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -38,45 +35,9 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 from api_schemas import SEED_SCENARIO_REQUEST  # noqa: E402
+from bench._server import free_port, start, stop  # noqa: E402
 
 HEADERS = {"content-type": "application/json"}
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port: int = s.getsockname()[1]
-        return port
-
-
-def _start(port: int, processes: int) -> subprocess.Popen[bytes]:
-    env = os.environ | {
-        "GYRODRIFT_COMPUTE_PROCESSES": str(processes),
-        "GYRODRIFT_LOG_LEVEL": "warning",
-    }
-    command = [
-        sys.executable, "-m", "uvicorn", "app.main:app", "--host", "127.0.0.1",
-        "--port", str(port), "--log-level", "warning", "--no-access-log",
-    ]  # fmt: skip
-    process = subprocess.Popen(command, cwd=REPO, env=env, start_new_session=True)
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline:
-        try:
-            if httpx.get(f"http://127.0.0.1:{port}/readyz", timeout=1).status_code == 200:
-                return process
-        except httpx.TransportError:
-            time.sleep(0.1)
-    _stop(process)
-    raise RuntimeError("the server did not become ready")
-
-
-def _stop(process: subprocess.Popen[bytes]) -> None:
-    process.send_signal(signal.SIGTERM)
-    try:
-        process.wait(timeout=15)
-    except subprocess.TimeoutExpired:
-        os.killpg(process.pid, signal.SIGKILL)
-        process.wait(timeout=5)
 
 
 def _standard_request(latitude_deg: float | None = None) -> bytes:
@@ -116,8 +77,8 @@ def main() -> None:
     parser.add_argument("--processes", type=int, default=2, help="GYRODRIFT_COMPUTE_PROCESSES")
     args = parser.parse_args()
 
-    port = _free_port()
-    server = _start(port, args.processes)
+    port = free_port()
+    server = start(port, {"GYRODRIFT_COMPUTE_PROCESSES": str(args.processes)})
     cached_body = _standard_request()
     uncached_bodies = [_standard_request(20.0 + 1e-6 * k) for k in range(args.uncached_requests)]
     try:
@@ -139,7 +100,7 @@ def main() -> None:
             )
             after = _compute_totals(client)
     finally:
-        _stop(server)
+        stop(server)
 
     computed = after[1] - before[1]
     assert computed == args.uncached_requests, (computed, args.uncached_requests)
