@@ -28,7 +28,15 @@ Typical use from a bench script::
 
 from core.errors import GyrodriftError, InputError, WorkLimitError
 from core.methods.cost import WorkEstimate, choose_method, estimate_work
-from core.methods.solve import METHODS, MODEL_VERSION, compare, predict, relative_rotation_angle
+from core.methods.solve import (
+    METHODS,
+    MODEL_VERSION,
+    MethodEntry,
+    compare,
+    predict,
+    relative_rotation_angle,
+    resolve_method,
+)
 from core.model.earth import EARTH_RATE_RAD_S, STANDARD_GRAVITY_M_S2, normal_gravity
 from core.model.frames import (
     dcm_from_quaternion,
@@ -49,6 +57,8 @@ from core.types import (
 __all__ = [
     "MODEL_VERSION",
     "METHODS",
+    "MethodEntry",
+    "resolve_method",
     "WorkEstimate",
     "choose_method",
     "estimate_work",

@@ -40,7 +40,7 @@ __all__ = [
 Interpolation = Literal["linear", "cubic", "previous"]
 Representation = Literal["liouville", "elliptic", "auto"]
 Method = Literal["analytic", "numerical", "picard", "auto"]
-"""``auto`` is resolved to one of the others before a solver runs (:func:`core.choose_method`)."""
+"""The rows of :data:`core.METHODS`; ``auto`` is resolved first (:func:`core.resolve_method`)."""
 SolverName = Literal["analytic", "numerical", "picard"]
 Branch = Literal["ch", "sh", "sin", "rational", "exponential", "zero", "elliptic"]
 """Closed form of ``nu`` on one analytic interval (see :class:`Interval`)."""

@@ -5,7 +5,7 @@ from __future__ import annotations
 import time
 import tracemalloc
 from collections.abc import Callable
-from typing import NamedTuple
+from typing import NamedTuple, cast
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -26,7 +26,15 @@ from core.types import (
     SolverName,
 )
 
-__all__ = ["MODEL_VERSION", "METHODS", "predict", "compare", "relative_rotation_angle"]
+__all__ = [
+    "MODEL_VERSION",
+    "METHODS",
+    "MethodEntry",
+    "resolve_method",
+    "predict",
+    "compare",
+    "relative_rotation_angle",
+]
 
 MODEL_VERSION = "gyrodrift-core/2"
 """Changes whenever a result for the same inputs may change; part of the HTTP cache key."""
@@ -83,23 +91,55 @@ def _picard(problem: CompiledModel, t: FloatArray, o: _Options) -> DriftSolution
     return solve_picard(problem, t)
 
 
-METHODS: dict[str, Callable[[CompiledModel, FloatArray, _Options], DriftSolution]] = {
-    "analytic": _analytic,
-    "numerical": _numerical,
-    "picard": _picard,
+Solver = Callable[[CompiledModel, FloatArray, _Options], DriftSolution]
+Chooser = Callable[[PlatformModel, FloatArray, float], SolverName]
+
+
+class MethodEntry(NamedTuple):
+    """One row of :data:`METHODS`: a solver, or a rule that picks one (``choose``)."""
+
+    summary: str
+    solve: Solver | None = None
+    choose: Chooser | None = None
+
+
+METHODS: dict[str, MethodEntry] = {
+    "analytic": MethodEntry("the paper's closed-form interval propagation (eq. 7, 8)", _analytic),
+    "numerical": MethodEntry("DOP853 integration of the true model (the reference)", _numerical),
+    "picard": MethodEntry("Chebyshev-Picard iteration of the true model (exact, fast)", _picard),
+    "auto": MethodEntry(
+        "analytic where it is estimated to need few intervals and to be cheaper, else picard",
+        choose=choose_method,
+    ),
 }
-"""Every solver, by name (as scipy's ``solve_ivp`` keeps its ``METHODS``); ``auto`` is not a
-solver but a choice among them, made by :func:`core.methods.cost.choose_method`."""
+"""Every method by name, as scipy's ``solve_ivp`` keeps its ``METHODS``: the one list the HTTP
+contract's ``method`` field and :data:`core.types.Method` are checked against (tests)."""
 
 REPRESENTATIONS = ("liouville", "elliptic", "auto")
 
 
-def _resolve(model: PlatformModel, t: FloatArray, method: Method, tolerance: float) -> SolverName:
-    if method == "auto":
-        return choose_method(model, t, tolerance)
-    if method not in METHODS:
-        raise InputError("method", f"unknown method {method!r}; one of {sorted(METHODS)} or auto")
-    return method
+def resolve_method(
+    model: PlatformModel, t: FloatArray, method: str, tolerance: float
+) -> SolverName:
+    """The solver ``method`` runs on these inputs (itself, or the one ``auto`` picks).
+
+    Raises
+    ------
+    InputError
+        ``method`` is not in :data:`METHODS`.
+    """
+    entry = METHODS.get(method)
+    if entry is None:
+        raise InputError("method", f"unknown method {method!r}; one of {sorted(METHODS)}")
+    if entry.choose is not None:
+        return entry.choose(model, t, tolerance)
+    return cast(SolverName, method)
+
+
+def _run(solver: SolverName, problem: CompiledModel, t: FloatArray, o: _Options) -> DriftSolution:
+    solve = METHODS[solver].solve
+    assert solve is not None, f"{solver} is a solver"
+    return solve(problem, t, o)
 
 
 MAX_CHECKS = 10**6
@@ -182,10 +222,10 @@ def predict(
     t = _grid(t_s)
     options = _Options(tolerance, representation, check_step_s, max_interval_s, rtol)
     _validate_options(tolerance, rtol, t, check_step_s, max_interval_s, representation)
-    solver = _resolve(model, t, method, tolerance)
+    solver = resolve_method(model, t, method, tolerance)
     problem = compile_model(model)
     _check_coverage(problem, t)
-    return METHODS[solver](problem, t, options)
+    return _run(solver, problem, t, options)
 
 
 def _measure(fn: Callable[[], DriftSolution]) -> tuple[DriftSolution, float, int]:
@@ -235,11 +275,11 @@ def compare(
     t = _grid(t_s)
     options = _Options(tolerance, representation, check_step_s, max_interval_s, rtol)
     _validate_options(tolerance, rtol, t, check_step_s, max_interval_s, representation)
-    solver = _resolve(model, t, method, tolerance)
+    solver = resolve_method(model, t, method, tolerance)
     problem = compile_model(model)
     _check_coverage(problem, t)
-    solution, ta, ma = _measure(lambda: METHODS[solver](problem, t, options))
-    reference, tr, mr = _measure(lambda: METHODS["numerical"](problem, t, options))
+    solution, ta, ma = _measure(lambda: _run(solver, problem, t, options))
+    reference, tr, mr = _measure(lambda: _run("numerical", problem, t, options))
     scale = float(np.max(reference.nu_rad_s))
     scale = scale if scale > 0.0 else 1.0
 

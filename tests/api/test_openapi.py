@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, get_args
 
 import httpx
 import pytest
@@ -145,3 +145,13 @@ async def test_conventions_are_stated(document: dict[str, Any]) -> None:
 async def test_docs_page(api: httpx.AsyncClient) -> None:
     response = await api.get("/docs")
     assert response.status_code == 200 and "openapi.json" in response.text
+
+
+async def test_method_field_offers_exactly_the_core_method_table(document: dict[str, Any]) -> None:
+    """One list of methods: ``core.METHODS``; the model's Literal and the document's enum match."""
+    import core
+
+    annotation = PredictionRequest.model_fields["method"].annotation
+    assert set(get_args(annotation)) == set(core.METHODS)
+    schema = document["components"]["schemas"]["PredictionRequest"]["properties"]["method"]
+    assert set(schema["enum"]) == set(core.METHODS)

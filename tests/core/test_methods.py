@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from typing import get_args
 
 import numpy as np
 import pytest
@@ -26,8 +27,16 @@ def _rate_table(seconds: float = 600.0, samples: int = 601) -> core.PlatformMode
     )
 
 
-def test_method_table_names_every_solver() -> None:
-    assert set(core.METHODS) == {"analytic", "numerical", "picard"}
+def test_method_table_is_the_one_list_of_methods() -> None:
+    """core.types.Method names exactly the table's rows (the HTTP contract's ``method`` field is
+    checked against it in tests/api/test_openapi.py); every row but ``auto`` is a solver,
+    ``auto`` a rule that picks one of them."""
+    assert set(core.METHODS) == {"analytic", "numerical", "picard", "auto"}
+    assert set(get_args(core.types.Method)) == set(core.METHODS)
+    solvers = {name for name, entry in core.METHODS.items() if entry.solve is not None}
+    assert solvers == set(get_args(core.types.SolverName))
+    assert core.METHODS["auto"].choose is core.choose_method
+    assert all(entry.summary for entry in core.METHODS.values())
 
 
 @pytest.mark.parametrize("call", [core.predict, core.compare])
