@@ -32,6 +32,8 @@ from core.methods.solve import (
     METHODS,
     MODEL_VERSION,
     MethodEntry,
+    check_inputs,
+    check_output_times,
     compare,
     predict,
     relative_rotation_angle,
@@ -39,6 +41,7 @@ from core.methods.solve import (
 )
 from core.model.earth import EARTH_RATE_RAD_S, STANDARD_GRAVITY_M_S2, normal_gravity
 from core.model.frames import (
+    QUATERNION_NORM_TOLERANCE,
     dcm_from_quaternion,
     dcm_from_ypr,
     quaternion_from_dcm,
@@ -59,6 +62,8 @@ __all__ = [
     "METHODS",
     "MethodEntry",
     "resolve_method",
+    "check_inputs",
+    "check_output_times",
     "WorkEstimate",
     "choose_method",
     "estimate_work",
@@ -70,6 +75,7 @@ __all__ = [
     "InputError",
     "WorkLimitError",
     "dcm_from_quaternion",
+    "QUATERNION_NORM_TOLERANCE",
     "dcm_from_ypr",
     "quaternion_from_dcm",
     "rotvec_from_dcm",

@@ -1,17 +1,18 @@
 """Errors raised by the numeric core.
 
 One root class, :class:`GyrodriftError`, for every error the project raises on purpose; bad input
-is :class:`InputError` (also a ``ValueError``) and names the offending parameter so the HTTP layer
-can report its path. Under the same root, outside the core:
+is :class:`InputError` (also a ``ValueError``): it names the offending parameter, the element of
+an array where that applies, and a short machine-readable kind, so the HTTP layer can report it
+at the request field it came from. Under the same root, outside the core:
 
 - ``api_schemas.InvalidRequest``: a request that cannot be served as written (field errors);
-- ``app.errors.ProblemException``: an HTTP error raised by the web layer itself (413, 415...);
-- ``app.workers.ComputeError``: the compute transport (``ComputeTimeout``, ``WorkerDied``,
+- ``app.http.errors.ProblemException``: an HTTP error raised by the web layer itself (413, 415);
+- ``app.compute.pool.ComputeError``: the compute transport (``ComputeTimeout``, ``WorkerDied``,
   ``Overloaded``, ``PoolStopped``), plain exceptions with no HTTP in them;
-- ``app.compute.ComputeFailure``: a bug met in a job, carried back as its traceback.
+- ``app.compute.tasks.ComputeFailure``: a bug met in a job, carried back as its traceback.
 
-``app.compute.contract_errors`` turns core errors into the contract's, once; ``app.errors``
-alone turns these into HTTP responses.
+``api_schemas.errors.invalid_request_from_core`` turns core errors into the contract's, once;
+``app.http.errors`` alone turns these into HTTP responses.
 """
 
 from __future__ import annotations
@@ -32,12 +33,37 @@ class InputError(GyrodriftError, ValueError):
         Dotted name of the offending input (``"history.t_s"``, ``"t_s"``, ...).
     message : str
         What is wrong, in words a user can act on.
+    index : int, optional
+        The offending element of an array parameter (the first sample out of order, ...).
+    kind : str
+        What kind of precondition failed (``"not_increasing"``, ``"history_coverage"``,
+        ``"quaternion_norm"``, ``"out_of_range"``, ...); the HTTP layer reports it as the
+        error's ``type``.
     """
 
-    def __init__(self, parameter: str, message: str) -> None:
+    def __init__(
+        self,
+        parameter: str,
+        message: str,
+        *,
+        index: int | None = None,
+        kind: str = "model_precondition",
+    ) -> None:
         super().__init__(f"{parameter}: {message}")
         self.parameter = parameter
         self.message = message
+        self.index = index
+        self.kind = kind
+
+    def __reduce__(self) -> tuple[object, ...]:
+        # Keyword-only fields survive pickling (a worker process raises, the server reports).
+        return (_rebuild, (type(self), self.parameter, self.message, self.index, self.kind))
+
+
+def _rebuild(
+    cls: type[InputError], parameter: str, message: str, index: int | None, kind: str
+) -> InputError:
+    return cls(parameter, message, index=index, kind=kind)
 
 
 class WorkLimitError(InputError):

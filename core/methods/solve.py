@@ -17,6 +17,7 @@ from core.methods.analytic.propagation import solve_analytic
 from core.methods.cost import choose_method
 from core.methods.reference import solve_reference
 from core.model.compiled import CompiledModel, compile_model
+from core.model.history import check_history
 from core.types import (
     Comparison,
     DriftSolution,
@@ -31,6 +32,8 @@ __all__ = [
     "METHODS",
     "MethodEntry",
     "resolve_method",
+    "check_inputs",
+    "check_output_times",
     "predict",
     "compare",
     "relative_rotation_angle",
@@ -40,26 +43,53 @@ MODEL_VERSION = "gyrodrift-core/2"
 """Changes whenever a result for the same inputs may change; part of the HTTP cache key."""
 
 
-def _grid(t_s: ArrayLike) -> FloatArray:
+def check_output_times(t_s: ArrayLike) -> FloatArray:
+    """The output grid as float64, checked: non-empty, 1-D, finite, from 0 on, increasing.
+
+    Raises
+    ------
+    InputError
+        Naming ``t_s``, with the ``index`` of the first time at fault.
+    """
     t = np.asarray(t_s, dtype=float)
     if t.ndim != 1 or t.size == 0:
-        raise InputError("t_s", "expected a non-empty 1-D array of output times")
-    if not np.all(np.isfinite(t)):
-        raise InputError("t_s", "output times must be finite")
+        raise InputError("t_s", "expected a non-empty 1-D array of output times", kind="too_short")
+    finite = np.isfinite(t)
+    if not np.all(finite):
+        first = int(np.argmin(finite))
+        raise InputError("t_s", "output times must be finite", index=first, kind="not_finite")
     if t[0] < 0.0:
-        raise InputError("t_s", "output times must be >= 0 (the initial attitude is at t = 0)")
-    if t.size > 1 and np.any(np.diff(t) <= 0.0):
-        raise InputError("t_s", "output times must be strictly increasing")
+        raise InputError(
+            "t_s",
+            "output times start at 0 or later (the initial attitude is at t = 0)",
+            index=0,
+            kind="negative_time",
+        )
+    steps = np.diff(t) <= 0.0
+    if np.any(steps):
+        first = int(np.argmax(steps)) + 1
+        raise InputError(
+            "t_s",
+            f"times must be strictly increasing: t[{first}] = {t[first]:.9g} s is not after"
+            f" t[{first - 1}] = {t[first - 1]:.9g} s",
+            index=first,
+            kind="not_increasing",
+        )
     return t
 
 
-def _check_coverage(problem: CompiledModel, t: FloatArray) -> None:
-    if not problem.history.covers(0.0, float(t[-1])):
-        h = problem.history.t_s
-        raise InputError(
-            "history.t_s",
-            f"samples span [{h[0]:g}, {h[-1]:g}] s but the prediction needs [0, {t[-1]:g}] s",
-        )
+def check_inputs(model: PlatformModel, t_s: ArrayLike) -> FloatArray:
+    """The preconditions of :func:`predict` on the grid and the history, in O(n), no solve.
+
+    The output times (:func:`check_output_times`) and the history's samples, which must cover
+    ``[0, t_s[-1]]`` (:func:`core.model.history.check_history`). The HTTP layer calls this
+    before it queues a request; :func:`predict` and :func:`compare` call it again.
+    Returns the grid as float64.
+    """
+    t = check_output_times(t_s)
+    if model.history is not None:
+        check_history(model.history, float(t[-1]))
+    return t
 
 
 class _Options(NamedTuple):
@@ -130,7 +160,9 @@ def resolve_method(
     """
     entry = METHODS.get(method)
     if entry is None:
-        raise InputError("method", f"unknown method {method!r}; one of {sorted(METHODS)}")
+        raise InputError(
+            "method", f"unknown method {method!r}; one of {sorted(METHODS)}", kind="unknown_method"
+        )
     if entry.choose is not None:
         return entry.choose(model, t, tolerance)
     return cast(SolverName, method)
@@ -219,12 +251,11 @@ def predict(
     InputError
         Bad inputs, naming the parameter.
     """
-    t = _grid(t_s)
+    t = check_inputs(model, t_s)
     options = _Options(tolerance, representation, check_step_s, max_interval_s, rtol)
     _validate_options(tolerance, rtol, t, check_step_s, max_interval_s, representation)
     solver = resolve_method(model, t, method, tolerance)
     problem = compile_model(model)
-    _check_coverage(problem, t)
     return _run(solver, problem, t, options)
 
 
@@ -272,12 +303,11 @@ def compare(
     peak memory (tracing slows the code, so the two are not measured in the same run).
     Deviations are defined in :class:`core.types.Comparison`.
     """
-    t = _grid(t_s)
+    t = check_inputs(model, t_s)
     options = _Options(tolerance, representation, check_step_s, max_interval_s, rtol)
     _validate_options(tolerance, rtol, t, check_step_s, max_interval_s, representation)
     solver = resolve_method(model, t, method, tolerance)
     problem = compile_model(model)
-    _check_coverage(problem, t)
     solution, ta, ma = _measure(lambda: _run(solver, problem, t, options))
     reference, tr, mr = _measure(lambda: _run("numerical", problem, t, options))
     scale = float(np.max(reference.nu_rad_s))

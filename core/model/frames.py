@@ -22,6 +22,7 @@ from core.errors import InputError
 __all__ = [
     "dcm_from_ypr",
     "dcm_from_quaternion",
+    "QUATERNION_NORM_TOLERANCE",
     "quaternion_from_dcm",
     "rotvec_from_dcm",
     "skew",
@@ -53,21 +54,32 @@ def dcm_from_ypr(yaw_rad: float, pitch_rad: float, roll_rad: float) -> FloatArra
     return np.asarray(rz @ ry @ rx)
 
 
-def dcm_from_quaternion(q_wxyz: ArrayLike, *, norm_tolerance: float = 1e-6) -> FloatArray:
-    """DCM of a unit quaternion ``[w, x, y, z]``, shape (3, 3).
+QUATERNION_NORM_TOLERANCE = 1e-3
+"""A quaternion's norm may differ from 1 by this much; it is then normalized. A hand-typed
+4-digit unit quaternion has a norm within about 1e-4 of 1; beyond 1e-3 it is more likely a
+wrong quaternion (a component mistyped, or another convention) than round-off."""
+
+
+def dcm_from_quaternion(
+    q_wxyz: ArrayLike, *, norm_tolerance: float = QUATERNION_NORM_TOLERANCE
+) -> FloatArray:
+    """DCM of a unit quaternion ``[w, x, y, z]``, shape (3, 3); a near-unit one is normalized.
 
     Raises
     ------
     InputError
-        If the norm differs from 1 by more than ``norm_tolerance`` (the quaternion is then
-        normalized, not trusted blindly).
+        If the norm differs from 1 by more than ``norm_tolerance`` (kind ``quaternion_norm``).
     """
     q = np.asarray(q_wxyz, dtype=float)
     if q.shape != (4,) or not np.all(np.isfinite(q)):
-        raise InputError("quaternion", "expected 4 finite numbers [w, x, y, z]")
+        raise InputError("quaternion", "expected 4 finite numbers [w, x, y, z]", kind="shape")
     n = float(np.linalg.norm(q))
     if abs(n - 1.0) > norm_tolerance:
-        raise InputError("quaternion", f"norm is {n:.9g}, expected 1 within {norm_tolerance:g}")
+        raise InputError(
+            "quaternion",
+            f"quaternion norm is {n:.9g}; it must be 1 within {norm_tolerance:g}",
+            kind="quaternion_norm",
+        )
     return quat_dcm(q / n)
 
 

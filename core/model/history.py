@@ -15,6 +15,7 @@ from core.types import AccelerationHistory
 __all__ = [
     "History",
     "static_history",
+    "check_history",
     "compile_history",
     "cubic_extrema",
     "MAX_SPECIFIC_FORCE_M_S2",
@@ -124,20 +125,42 @@ def static_history(gravity_m_s2: float) -> History:
     return History("static", np.empty(0), np.array([[0.0, 0.0, -gravity_m_s2]]))
 
 
-def compile_history(history: AccelerationHistory) -> History:
-    """Validate samples and build the interpolant."""
+def check_history(history: AccelerationHistory, t_end_s: float | None = None) -> None:
+    """The preconditions on a history that need no interpolant, in O(n).
+
+    At least two finite samples, of shape (n, 3); strictly increasing times; every component
+    within ``MAX_SPECIFIC_FORCE_M_S2``; and, given ``t_end_s``, samples covering
+    ``[0, t_end_s]``. :func:`compile_history` and the solvers rely on these; the HTTP layer
+    calls this before queueing a request, so a bad history is refused in milliseconds.
+
+    Raises
+    ------
+    InputError
+        Naming ``history.t_s`` (with the sample's ``index`` where one is at fault) or
+        ``history.specific_force_ned_m_s2``.
+    """
     t = np.asarray(history.t_s, dtype=float)
     a = np.asarray(history.specific_force_ned_m_s2, dtype=float)
-    kind = history.interpolation
     if t.ndim != 1 or t.size < 2:
-        raise InputError("history.t_s", "need at least two sample times")
+        raise InputError("history.t_s", "need at least two sample times", kind="too_short")
     if a.shape != (t.size, 3):
-        raise InputError("history.specific_force_ned_m_s2", f"expected shape ({t.size}, 3)")
+        raise InputError(
+            "history.specific_force_ned_m_s2",
+            f"expected shape ({t.size}, 3), got {a.shape}",
+            kind="length_mismatch",
+        )
     if not (np.all(np.isfinite(t)) and np.all(np.isfinite(a))):
-        raise InputError("history", "sample times and values must be finite")
-    if np.any(np.diff(t) <= 0):
-        first = int(np.argmax(np.diff(t) <= 0)) + 1
-        raise InputError("history.t_s", f"must be strictly increasing (index {first})")
+        raise InputError("history", "sample times and values must be finite", kind="not_finite")
+    steps = np.diff(t) <= 0.0
+    if np.any(steps):
+        first = int(np.argmax(steps)) + 1
+        raise InputError(
+            "history.t_s",
+            f"times must be strictly increasing: sample {first} (t = {t[first]:.9g} s) is not"
+            f" after sample {first - 1} (t = {t[first - 1]:.9g} s)",
+            index=first,
+            kind="not_increasing",
+        )
     peak = float(np.max(np.abs(a)))
     if peak > MAX_SPECIFIC_FORCE_M_S2:
         i, j = np.unravel_index(int(np.argmax(np.abs(a))), a.shape)
@@ -145,7 +168,22 @@ def compile_history(history: AccelerationHistory) -> History:
             "history.specific_force_ned_m_s2",
             f"component {'NED'[j]} is {a[i, j]:.6g} m/s^2 at t = {t[i]:.9g} s (sample {i}),"
             f" beyond +-{MAX_SPECIFIC_FORCE_M_S2:g} m/s^2",
+            kind="out_of_range",
         )
+    if t_end_s is not None and (t[0] > 0.0 or t[-1] < t_end_s):
+        raise InputError(
+            "history.t_s",
+            f"the samples span [{t[0]:.9g}, {t[-1]:.9g}] s but must cover [0, {t_end_s:.9g}] s",
+            kind="history_coverage",
+        )
+
+
+def compile_history(history: AccelerationHistory) -> History:
+    """Validate samples (:func:`check_history`) and build the interpolant."""
+    check_history(history)
+    t = np.asarray(history.t_s, dtype=float)
+    a = np.asarray(history.specific_force_ned_m_s2, dtype=float)
+    kind = history.interpolation
     inner = t[1:-1]
     if kind == "previous":
         # Every sample after the first whose value differs from the one before is a jump,
@@ -164,7 +202,9 @@ def compile_history(history: AccelerationHistory) -> History:
             spline = CubicSpline(t, a, axis=0)
         _check_cubic_bound(spline)
         return History(kind, t, a, spline=spline)
-    raise InputError("history.interpolation", f"unknown interpolation {kind!r}")
+    raise InputError(
+        "history.interpolation", f"unknown interpolation {kind!r}", kind="unknown_interpolation"
+    )
 
 
 def _check_cubic_spacing(t: FloatArray) -> None:
@@ -178,6 +218,8 @@ def _check_cubic_spacing(t: FloatArray) -> None:
             f"cubic interpolation needs samples at least {floor:.3g} s apart (1e-6 s, and 1e-9"
             f" of the largest time), but samples {i} and {i + 1} at t = {t[i]:.9g} s are"
             f" {h[i]:.3g} s apart: use linear interpolation, or drop one of them",
+            index=i + 1,
+            kind="cubic_spacing",
         )
 
 
@@ -234,4 +276,5 @@ def _check_cubic_bound(spline: CubicSpline) -> None:
             f" m/s^2 at t = {where[i, j]:.9g} s (between samples {i} and {i + 1}), beyond"
             f" +-{MAX_SPECIFIC_FORCE_M_S2:g} m/s^2: it overshoots the samples; use linear"
             " interpolation, or sample the history more evenly",
+            kind="out_of_range",
         )
