@@ -21,11 +21,11 @@ from pydantic import (
 
 import core
 from api_schemas.limits import Limits
+from api_schemas.parse import parse_document
 from api_schemas.request import (
     AccelerationInput,
     Attitude,
     Site,
-    parse_document,
 )
 from api_schemas.units import AccelerationUnit, RateUnit
 
