@@ -59,13 +59,23 @@ async def api(anyio_backend: str) -> AsyncIterator[httpx.AsyncClient]:
         yield client
 
 
-@pytest.fixture
-async def own_api(anyio_backend: str) -> AsyncIterator[httpx.AsyncClient]:
-    """An app of the test's own (computing in threads): nothing is cached before the test, so
-    it needs no unusual input to keep clear of other tests' cache entries."""
-    app = create_app(Settings(compute_processes=0))
+@asynccontextmanager
+async def make_api(**settings: Any) -> AsyncIterator[httpx.AsyncClient]:
+    """A new app with these settings (computing in threads unless ``compute_processes`` says
+    otherwise), served for the ``async with`` block: its cache and job store start empty, so a
+    test needs no unusual input to keep clear of other tests' entries. ``client.app`` is the app.
+    """
+    app = create_app(Settings(**({"compute_processes": 0} | settings)))
     async with serving(app) as client:
         client.app = app  # type: ignore[attr-defined]
+        yield client
+
+
+@pytest.fixture
+async def own_api(anyio_backend: str) -> AsyncIterator[httpx.AsyncClient]:
+    """An app of the test's own with default settings (computing in threads): nothing is
+    cached before the test."""
+    async with make_api() as client:
         yield client
 
 

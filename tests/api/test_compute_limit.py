@@ -11,9 +11,7 @@ import pytest
 
 from app.compute import tasks
 from app.compute.pool import AdmissionPolicy, ComputeTimeout, WorkPool
-from app.main import create_app
-from app.settings import Settings
-from tests.api.conftest import serving
+from tests.api.conftest import make_api
 
 pytestmark = pytest.mark.anyio
 
@@ -77,11 +75,8 @@ def _slow_request(seed_request: dict[str, Any]) -> dict[str, Any]:
 async def test_overrunning_request_is_a_503_problem_and_the_service_stays_healthy(
     seed_request: dict[str, Any],
 ) -> None:
-    app = create_app(Settings(compute_processes=1, compute_timeout_s=0.5))
-    async with serving(app) as api:
-        quick = copy.deepcopy(seed_request)
-        quick["output"] = {"t_end_s": 100.0, "step_s": 10.0}
-        cached = await api.post("/v1/predictions", json=quick)
+    async with make_api(compute_processes=1, compute_timeout_s=0.5) as api:
+        cached = await api.post("/v1/predictions", json=seed_request)  # milliseconds
         assert cached.status_code == 200
 
         started = time.perf_counter()
@@ -94,8 +89,11 @@ async def test_overrunning_request_is_a_503_problem_and_the_service_stays_health
         assert "limit of 0.5 s" in problem["detail"]
 
         assert (await api.get("/readyz")).json()["status"] == "ok"
-        again = await api.post("/v1/predictions", json=quick)
+        again = await api.post("/v1/predictions", json=seed_request)
         assert again.headers["x-cache"] == "hit" and again.content == cached.content
-        other = copy.deepcopy(quick)
-        other["site"]["latitude_deg"] = 10.0
-        assert (await api.post("/v1/predictions", json=other)).status_code == 200
+        # Another request on purpose (a shorter grid: another id), not in the cache: computed
+        # after the timeout too.
+        other = copy.deepcopy(seed_request)
+        other["output"] = {"t_end_s": 100.0, "step_s": 10.0}
+        computed = await api.post("/v1/predictions", json=other)
+        assert computed.status_code == 200 and computed.headers["x-cache"] == "miss"

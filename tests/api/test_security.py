@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import copy
 from collections.abc import AsyncIterator
 from typing import Any
 
@@ -10,9 +9,8 @@ import httpx
 import pytest
 
 from app.http.security import ApiKeys
-from app.main import create_app
 from app.settings import Settings
-from tests.api.conftest import serving
+from tests.api.conftest import make_api
 
 pytestmark = pytest.mark.anyio
 
@@ -21,15 +19,9 @@ KEYS = ["first-key-0123456789", "second-key-abcdefghij"]
 
 @pytest.fixture(scope="module")
 async def keyed(anyio_backend: str) -> AsyncIterator[httpx.AsyncClient]:
-    async with serving(create_app(Settings(compute_processes=0, api_keys=KEYS))) as client:
+    """An app of this module's own, requiring the keys (no test here depends on its cache)."""
+    async with make_api(api_keys=KEYS) as client:
         yield client
-
-
-def _small(seed_request: dict[str, Any]) -> dict[str, Any]:
-    request = copy.deepcopy(seed_request)
-    request["site"]["latitude_deg"] = 51.5
-    request["output"] = {"t_end_s": 100.0, "step_s": 10.0}
-    return request
 
 
 @pytest.mark.parametrize(
@@ -49,7 +41,7 @@ async def test_v1_without_a_valid_key_is_401(
     keyed: httpx.AsyncClient, seed_request: dict[str, Any], headers: dict[str, str]
 ) -> None:
     for response in (
-        await keyed.post("/v1/predictions", json=_small(seed_request), headers=headers),
+        await keyed.post("/v1/predictions", json=seed_request, headers=headers),
         await keyed.get(f"/v1/predictions/{'0' * 64}", headers=headers),
     ):
         assert response.status_code == 401
@@ -64,8 +56,9 @@ async def test_v1_without_a_valid_key_is_401(
 async def test_either_key_either_way_is_accepted(
     keyed: httpx.AsyncClient, seed_request: dict[str, Any]
 ) -> None:
-    request = _small(seed_request)
-    by_header = await keyed.post("/v1/predictions", json=request, headers={"X-API-Key": KEYS[1]})
+    by_header = await keyed.post(
+        "/v1/predictions", json=seed_request, headers={"X-API-Key": KEYS[1]}
+    )
     assert by_header.status_code == 200, by_header.text
     key = by_header.json()["id"]
     by_bearer = await keyed.get(
@@ -80,10 +73,7 @@ async def test_probes_and_metrics_stay_open_by_default(keyed: httpx.AsyncClient)
 
 
 async def test_probes_and_metrics_can_be_guarded() -> None:
-    settings = Settings(
-        compute_processes=0, api_keys=KEYS, protect_health=True, protect_metrics=True
-    )
-    async with serving(create_app(settings)) as client:
+    async with make_api(api_keys=KEYS, protect_health=True, protect_metrics=True) as client:
         for path in ("/healthz", "/readyz", "/metrics"):
             assert (await client.get(path)).status_code == 401, path
             ok = await client.get(path, headers={"X-API-Key": KEYS[0]})
@@ -141,8 +131,7 @@ async def test_cors_is_off_unless_configured(api: httpx.AsyncClient) -> None:
 
 
 async def test_cors_allows_the_configured_origins_only() -> None:
-    settings = Settings(compute_processes=0, cors_origins=["https://lab.example"], api_keys=KEYS)
-    async with serving(create_app(settings)) as client:
+    async with make_api(cors_origins=["https://lab.example"], api_keys=KEYS) as client:
         preflight = await client.options(
             "/v1/predictions",
             headers={

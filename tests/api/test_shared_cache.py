@@ -7,7 +7,7 @@ in CI (``CI`` set), where a missing Redis fails them: ``scripts/ensure-redis.sh`
 
 from __future__ import annotations
 
-import copy
+import contextlib
 import os
 import time
 import uuid
@@ -21,10 +21,8 @@ import redis.asyncio as aioredis
 
 from app.cache.redis import CircuitBreaker, RedisByteCache
 from app.cache.tiered import is_prediction_document
-from app.main import create_app
 from app.metrics import CACHE_LOOKUPS
-from app.settings import Settings
-from tests.api.conftest import serving
+from tests.api.conftest import make_api
 from tests.e2e.conftest import free_port
 
 pytestmark = pytest.mark.anyio
@@ -169,15 +167,10 @@ async def test_dead_redis_costs_nothing_once_the_breaker_is_open(prefix: str) ->
         await layer.close()
 
 
-def _fresh(seed_request: dict[str, Any], latitude_deg: float) -> dict[str, Any]:
-    request = copy.deepcopy(seed_request)
-    request["site"]["latitude_deg"] = latitude_deg
-    request["output"] = {"t_end_s": 100.0, "step_s": 10.0}
-    return request
-
-
-def _settings(url: str, prefix: str) -> Settings:
-    return Settings(compute_processes=0, redis_url=url, redis_key_prefix=prefix, redis_retry_s=0.2)
+def _app(url: str, prefix: str) -> contextlib.AbstractAsyncContextManager[httpx.AsyncClient]:
+    """An app of its own over Redis at ``url``, under the test's key prefix: its memory cache
+    and its part of Redis start empty, so the plain seed request is a miss at first."""
+    return make_api(redis_url=url, redis_key_prefix=prefix, redis_retry_s=0.2)
 
 
 @pytest.mark.redis
@@ -185,19 +178,18 @@ def _settings(url: str, prefix: str) -> Settings:
 async def test_a_result_computed_by_one_app_is_a_redis_hit_on_another(
     prefix: str, seed_request: dict[str, Any]
 ) -> None:
-    request = _fresh(seed_request, 21.5)
     async with (
-        serving(create_app(_settings(REDIS_URL, prefix))) as a,
-        serving(create_app(_settings(REDIS_URL, prefix))) as b,
-        serving(create_app(_settings(REDIS_URL, prefix))) as c,
+        _app(REDIS_URL, prefix) as a,
+        _app(REDIS_URL, prefix) as b,
+        _app(REDIS_URL, prefix) as c,
     ):
-        first = await a.post("/v1/predictions", json=request)
+        first = await a.post("/v1/predictions", json=seed_request)
         assert first.status_code == 200 and first.headers["x-cache"] == "miss"
         assert "x-cache-layer" not in first.headers
-        on_b = await b.post("/v1/predictions", json=request)
+        on_b = await b.post("/v1/predictions", json=seed_request)
         assert on_b.headers["x-cache"] == "hit" and on_b.headers["x-cache-layer"] == "redis"
         assert on_b.content == first.content
-        again_b = await b.post("/v1/predictions", json=request)
+        again_b = await b.post("/v1/predictions", json=seed_request)
         assert again_b.headers["x-cache-layer"] == "memory"  # copied into B's LRU
         key = first.json()["id"]
         got = await c.get(f"/v1/predictions/{key}")
@@ -211,11 +203,10 @@ async def test_unreachable_redis_is_degraded_but_serves(
     prefix: str, seed_request: dict[str, Any]
 ) -> None:
     url = f"redis://127.0.0.1:{free_port()}/0"
-    async with serving(create_app(_settings(url, prefix))) as api:
-        request = _fresh(seed_request, 22.5)
-        first = await api.post("/v1/predictions", json=request)
+    async with _app(url, prefix) as api:
+        first = await api.post("/v1/predictions", json=seed_request)
         assert first.status_code == 200 and first.headers["x-cache"] == "miss"
-        second = await api.post("/v1/predictions", json=request)
+        second = await api.post("/v1/predictions", json=seed_request)
         assert second.headers["x-cache-layer"] == "memory"
         key = first.json()["id"]
         assert (await api.get(f"/v1/predictions/{key}")).status_code == 200
@@ -293,11 +284,10 @@ async def test_garbage_and_wrong_types_in_redis_are_misses_and_leave_the_breaker
 async def test_a_bad_redis_entry_is_not_served_and_is_overwritten_by_the_computed_result(
     prefix: str, seed_request: dict[str, Any]
 ) -> None:
-    request = _fresh(seed_request, 23.5)
     raw = aioredis.Redis.from_url(REDIS_URL)
     try:
-        async with serving(create_app(_settings(REDIS_URL, prefix))) as a:
-            first = await a.post("/v1/predictions", json=request)
+        async with _app(REDIS_URL, prefix) as a:
+            first = await a.post("/v1/predictions", json=seed_request)
         assert first.status_code == 200
         key = first.json()["id"]
         redis_key = f"{prefix}prediction:{key}"
@@ -307,7 +297,7 @@ async def test_a_bad_redis_entry_is_not_served_and_is_overwritten_by_the_compute
                 await raw.set(redis_key, b"garbage, not JSON")
             else:
                 await raw.hset(redis_key, "id", key)
-            async with serving(create_app(_settings(REDIS_URL, prefix))) as b:
+            async with _app(REDIS_URL, prefix) as b:
                 by_id = await b.get(f"/v1/predictions/{key}")
                 assert by_id.status_code == 404, bad
                 await raw.delete(redis_key)
@@ -315,12 +305,12 @@ async def test_a_bad_redis_entry_is_not_served_and_is_overwritten_by_the_compute
                     await raw.set(redis_key, b"garbage, not JSON")
                 else:
                     await raw.hset(redis_key, "id", key)
-                again = await b.post("/v1/predictions", json=request)
+                again = await b.post("/v1/predictions", json=seed_request)
                 assert again.status_code == 200, bad
                 assert again.headers["x-cache"] == "miss"  # computed, not served from Redis
                 assert again.content == first.content
                 assert await raw.get(redis_key) == first.content  # overwritten
-                from_memory = await b.post("/v1/predictions", json=request)
+                from_memory = await b.post("/v1/predictions", json=seed_request)
                 assert from_memory.headers["x-cache-layer"] == "memory"
                 assert from_memory.content == first.content
                 ready = await b.get("/readyz")
