@@ -18,17 +18,16 @@ import numpy as np
 import orjson
 import pytest
 
-from app.main import create_app
-from app.settings import Settings
-from tests.api.conftest import serving
+from tests.api.conftest import make_api
 
 pytestmark = pytest.mark.anyio
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture
 async def jobs_api(anyio_backend: str) -> AsyncIterator[httpx.AsyncClient]:
-    app = create_app(Settings(compute_processes=1, jobs_chunk_s=0.05, redis_url=None))
-    async with serving(app) as client:
+    """An app of the test's own, with jobs in its own pool: its job store and its cache start
+    empty, so every job a test submits is new (and runs) whatever other tests submitted."""
+    async with make_api(compute_processes=1, jobs_chunk_s=0.05, redis_url=None) as client:
         yield client
 
 
@@ -199,7 +198,7 @@ async def test_events_stream_until_the_end(
 
 
 async def test_cancel_stops_a_sweep(jobs_api: httpx.AsyncClient, base: dict[str, Any]) -> None:
-    yaws = [float(k) / 3 for k in range(600)]
+    yaws = [float(k) / 3 for k in range(600)]  # 600 cases: still running when cancelled
     body = {
         "kind": "sweep",
         "request": {"base": base, "vary": [{"path": "attitude.yaw_deg", "values": yaws}]},
@@ -310,8 +309,14 @@ async def test_bad_sweep_paths_and_values_are_422_with_their_field_paths(
         assert any(loc[: 2 + len(tail)] == ["body", "request", *tail] for loc in locs), (tail, locs)
 
 
-async def test_job_metrics(jobs_api: httpx.AsyncClient) -> None:
-    app = jobs_api._transport.app  # type: ignore[attr-defined]
+async def test_job_metrics(jobs_api: httpx.AsyncClient, base: dict[str, Any]) -> None:
+    body = {
+        "kind": "sweep",
+        "request": {"base": base, "vary": [{"path": "attitude.yaw_deg", "values": [0.0, 90.0]}]},
+    }
+    job = (await jobs_api.post("/v1/jobs", json=body)).json()
+    assert (await _done(jobs_api, job["id"]))["status"] == "succeeded"  # this app's own job
+    app = jobs_api.app  # type: ignore[attr-defined]
     await app.state.jobs.update_metrics()
     text = (await jobs_api.get("/metrics")).text
     assert 'gyrodrift_jobs{status="succeeded"}' in text
