@@ -1,4 +1,5 @@
-"""The tree's layering holds: core imports neither the web layer nor the contract."""
+"""The tree's layering holds: core imports neither the web layer nor the contract; no module of
+core or api_schemas is over about 450 lines."""
 
 from __future__ import annotations
 
@@ -69,18 +70,19 @@ def test_no_module_imports_the_core_and_the_contract_namesake_under_one_name() -
     assert not clashes, f"core and api_schemas names imported under one name: {clashes}"
 
 
-MAX_CORE_MODULE_LINES = 450
+MAX_MODULE_LINES = 450
 # Modules allowed over the limit, each with the ceiling it may not grow past (none today).
-OVERSIZED_CORE_MODULES: dict[str, int] = {}
+OVERSIZED_MODULES: dict[str, int] = {}
 
 
-def test_no_core_module_is_over_about_450_lines() -> None:
+@pytest.mark.parametrize("package", ["core", "api_schemas"])
+def test_no_module_is_over_about_450_lines(package: str) -> None:
     too_long = {}
-    for path in sorted((ROOT / "core").rglob("*.py")):
+    for path in sorted((ROOT / package).rglob("*.py")):
         name = str(path.relative_to(ROOT))
         n = len(path.read_text().splitlines())
-        if n > OVERSIZED_CORE_MODULES.get(name, MAX_CORE_MODULE_LINES):
+        if n > OVERSIZED_MODULES.get(name, MAX_MODULE_LINES):
             too_long[name] = n
-    assert not too_long, f"core modules over {MAX_CORE_MODULE_LINES} lines: {too_long}"
-    stale = {name for name in OVERSIZED_CORE_MODULES if not (ROOT / name).exists()}
+    assert not too_long, f"{package} modules over {MAX_MODULE_LINES} lines: {too_long}"
+    stale = {name for name in OVERSIZED_MODULES if not (ROOT / name).exists()}
     assert not stale, f"allowances for modules that no longer exist: {stale}"
