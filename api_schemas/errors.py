@@ -7,7 +7,8 @@ worker process can raise it and the server can still report the field path.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any
 
@@ -16,7 +17,15 @@ from pydantic import ValidationError
 import core
 from core.errors import GyrodriftError
 
-__all__ = ["FieldError", "InvalidRequest", "MAX_REPORTED_ERRORS", "invalid_request_from_core"]
+__all__ = [
+    "FieldError",
+    "InvalidRequest",
+    "MAX_REPORTED_ERRORS",
+    "PREDICTION_LOCS",
+    "core_errors_at",
+    "history_locs",
+    "invalid_request_from_core",
+]
 
 MAX_REPORTED_ERRORS = 20
 _MAX_LOC_PART_CHARS = 64
@@ -89,12 +98,21 @@ def _dotted(loc: Loc) -> str:
     return ".".join(parts) if parts else "body"
 
 
-_CORE_PARAMETER_LOCS: dict[str, tuple[str | int, ...]] = {
-    "t_s": ("body", "output"),
-    "history": ("body", "acceleration"),
-    "history.t_s": ("body", "acceleration", "t_s"),
-    "history.specific_force_ned_m_s2": ("body", "acceleration"),
-    "history.interpolation": ("body", "acceleration", "interpolation"),
+def history_locs(loc: Loc) -> dict[str, Loc]:
+    """Where the core's history parameters are in a request whose history is at ``loc``."""
+    return {
+        "history": loc,
+        "history.t_s": (*loc, "t_s"),
+        "history.t_s[i]": (*loc, "t_s"),
+        "history.specific_force_ned_m_s2": loc,
+        "history.interpolation": (*loc, "interpolation"),
+    }
+
+
+PREDICTION_LOCS: Mapping[str, Loc] = {
+    "t_s": ("body", "output"),  # the grid as a whole: t_s, or t_end_s with step_s
+    "t_s[i]": ("body", "output", "t_s"),  # one of the times given
+    **history_locs(("body", "acceleration")),
     "site": ("body", "site"),
     "site.latitude_rad": ("body", "site", "latitude_deg"),
     "site.height_m": ("body", "site", "height_m"),
@@ -109,13 +127,35 @@ _CORE_PARAMETER_LOCS: dict[str, tuple[str | int, ...]] = {
     "tolerance": ("body", "tolerance"),
     "representation": ("body", "representation"),
 }
+"""Where each core parameter of :func:`core.predict` comes from in a prediction request. A key
+``name[i]`` says where the elements of the array ``name`` are: an error naming an element
+(``index``) is reported there with the index appended; without that key, at ``name``."""
 
 
-def invalid_request_from_core(exc: core.InputError) -> InvalidRequest:
-    """The core's rejection of an input, reported at the request field it comes from."""
+def invalid_request_from_core(
+    exc: core.InputError, locs: Mapping[str, Loc] = PREDICTION_LOCS
+) -> InvalidRequest:
+    """The core's rejection of an input, reported at the request field it comes from.
+
+    ``locs`` maps core parameter names to request paths. The error's ``type`` is the core's
+    kind (``not_increasing``, ``history_coverage``...) and, for an element of an array, its
+    index ends the path. A parameter the table does not name is reported at its nearest named
+    parent, with the core's name in the message.
+    """
     name = exc.parameter
-    loc = _CORE_PARAMETER_LOCS.get(name)
-    if loc is None:
-        head = name.split(".", 1)[0]
-        loc = _CORE_PARAMETER_LOCS.get(head, ("body",))
-    return InvalidRequest([FieldError(loc, f"{name}: {exc.message}", "model_precondition")])
+    if exc.index is not None and f"{name}[i]" in locs:
+        return InvalidRequest.at((*locs[f"{name}[i]"], exc.index), exc.message, exc.kind)
+    loc = locs.get(name)
+    if loc is not None:
+        return InvalidRequest.at(loc, exc.message, exc.kind)
+    parent = locs.get(name.split(".", 1)[0], ("body",))
+    return InvalidRequest.at(parent, f"{name}: {exc.message}", exc.kind)
+
+
+@contextmanager
+def core_errors_at(locs: Mapping[str, Loc] = PREDICTION_LOCS) -> Iterator[None]:
+    """Report a core ``InputError`` raised inside the block as an :class:`InvalidRequest`."""
+    try:
+        yield
+    except core.InputError as exc:
+        raise invalid_request_from_core(exc, locs) from None

@@ -33,7 +33,16 @@ class ProblemFieldError(BaseModel):
         description='Path of the field from the root, e.g. ["body", "site", "latitude_deg"].'
     )
     msg: str = Field(description="What is wrong, in words.")
-    type: str = Field(description="Machine-readable error tag, e.g. greater_than_equal.")
+    type: str = Field(
+        description=(
+            "Machine-readable error tag: pydantic's (greater_than_equal, float_type, "
+            "extra_forbidden...) for a field's own type and bounds, or the model's precondition "
+            "that failed: not_increasing, negative_time, history_coverage, quaternion_norm, "
+            "out_of_range, cubic_spacing, length_mismatch, duplicate_powers, rotation_too_large, "
+            "too_many_points, horizon_too_long, work_limit (the inputs are valid but need more "
+            "work than allowed: the message says what to change), model_precondition (other)."
+        )
+    )
 
 
 class Problem(BaseModel):

@@ -26,7 +26,7 @@ from pydantic_core import CoreSchema, PydanticCustomError
 from api_schemas.limits import Limits
 from api_schemas.parse import _INLINE, _STORED, Numbers, _limits, _too_long, parse_document
 from api_schemas.units import AccelerationUnit, RateUnit
-from core import EARTH_RATE_RAD_S
+from core import EARTH_RATE_RAD_S, QUATERNION_NORM_TOLERANCE
 
 __all__ = [
     "AccelerationInput",
@@ -40,12 +40,7 @@ __all__ = [
     "OutputGrid",
     "PredictionRequest",
     "parse_prediction_request",
-    "QUATERNION_NORM_TOLERANCE",
 ]
-
-QUATERNION_NORM_TOLERANCE = 1e-3
-"""A hand-typed 4-digit unit quaternion has a norm within about 1e-4 of 1: accepted, normalized,
-and said so in the response's ``notes``. Farther from 1 it is more likely a wrong quaternion."""
 
 
 class _Strict(BaseModel):
@@ -100,20 +95,6 @@ class Attitude(_Strict):
         if q is None:
             raise PydanticCustomError(
                 "quaternion_null", "omit quaternion, or give it as four numbers [w, x, y, z]"
-            )
-        return q
-
-    @field_validator("quaternion")
-    @classmethod
-    def _unit_norm(cls, q: list[float] | None) -> list[float] | None:
-        if q is None:
-            return None
-        norm = sum(c * c for c in q) ** 0.5
-        if abs(norm - 1.0) > QUATERNION_NORM_TOLERANCE:
-            # pydantic's templates take no format specs: the numbers are formatted here.
-            raise PydanticCustomError(
-                "quaternion_norm",
-                f"quaternion norm is {norm:.9g}; it must be 1 within {QUATERNION_NORM_TOLERANCE:g}",
             )
         return q
 

@@ -15,26 +15,26 @@ import numpy as np
 
 import core
 from api_schemas.cache_key import DOCUMENT_VERSION, cache_key
-from api_schemas.errors import InvalidRequest
+from api_schemas.errors import InvalidRequest, core_errors_at, history_locs
 from api_schemas.limits import Limits
 from api_schemas.request import (
     OUTPUT_SERIES,
     AccelerationHistory,
+    Attitude,
     PredictionRequest,
     StoredAccelerationHistory,
 )
 from api_schemas.units import M_S2_PER_ACCELERATION_UNIT, RAD_S_PER_RATE_UNIT
 from core.arrays import FloatArray
-from core.model.history import MAX_SPECIFIC_FORCE_M_S2
 from core.types import Method, Representation, SolverName
 
 __all__ = [
     "CoreRequest",
     "to_core_request",
     "output_grid",
-    "MAX_SPECIFIC_FORCE_M_S2",
     "GRID_END_RTOL",
     "history_to_core",
+    "attitude_to_core",
 ]
 
 """Largest specific-force component of a history, m/s^2 (1000 g: beyond any bench); the core's
@@ -110,12 +110,6 @@ def output_grid(t_end_s: float, step_s: float, max_points: int) -> FloatArray:
     return t
 
 
-def _strictly_increasing(t: FloatArray) -> int | None:
-    """Index of the first sample not above its predecessor, or None."""
-    bad = np.flatnonzero(np.diff(t) <= 0.0)
-    return int(bad[0]) + 1 if bad.size else None
-
-
 def _output_times(req: PredictionRequest, limits: Limits) -> FloatArray:
     out = req.output
     loc = ("body", "output")
@@ -125,16 +119,8 @@ def _output_times(req: PredictionRequest, limits: Limits) -> FloatArray:
             loc, "give either t_end_s with step_s, or t_s, not both", "output_form"
         )
     if out.t_s is not None:
-        t = np.asarray(out.t_s, dtype=np.float64)
-        if t[0] < 0.0:
-            raise InvalidRequest.at(
-                (*loc, "t_s", 0), "output times start at 0 or later", "negative_time"
-            )
-        bad = _strictly_increasing(t)
-        if bad is not None:
-            raise InvalidRequest.at(
-                (*loc, "t_s", bad), "times must be strictly increasing", "not_increasing"
-            )
+        with core_errors_at():  # the core owns the grid's preconditions (sign, order)
+            t = core.check_output_times(out.t_s)
     elif out.t_end_s is not None and out.step_s is not None:
         if out.t_end_s > limits.max_horizon_s:
             raise InvalidRequest.at(
@@ -155,22 +141,25 @@ def _output_times(req: PredictionRequest, limits: Limits) -> FloatArray:
     return t
 
 
-def _attitude_np(req: PredictionRequest, notes: list[str]) -> FloatArray:
-    att = req.attitude
+def attitude_to_core(att: Attitude, loc: tuple[str | int, ...], notes: list[str]) -> FloatArray:
+    """The platform-to-NED DCM of an attitude at ``loc`` (yaw/pitch/roll, or a quaternion whose
+    norm the core checks and normalizes; the normalization is said in ``notes``)."""
     if att.quaternion is not None:
         angles_given = {"yaw_deg", "pitch_deg", "roll_deg"} & att.model_fields_set
         if angles_given:
             raise InvalidRequest.at(
-                ("body", "attitude"),
+                loc,
                 "give either yaw/pitch/roll or quaternion, not both "
                 f"({', '.join(sorted(angles_given))} given with quaternion)",
                 "attitude_form",
             )
-        q = np.asarray(att.quaternion, dtype=np.float64)
-        norm = float(np.linalg.norm(q))
+        with core_errors_at({"quaternion": (*loc, "quaternion")}):
+            dcm = core.dcm_from_quaternion(att.quaternion)
+        norm = float(np.linalg.norm(att.quaternion))
         if abs(norm - 1.0) > 1e-12:
-            notes.append(f"attitude.quaternion had norm {norm:.9g}; it was normalized")
-        return np.asarray(core.dcm_from_quaternion(q / norm), dtype=np.float64)
+            path = ".".join(map(str, loc[1:]))
+            notes.append(f"{path}.quaternion had norm {norm:.9g}; it was normalized")
+        return np.asarray(dcm, dtype=np.float64)
     yaw, pitch, roll = np.radians([att.yaw_deg, att.pitch_deg, att.roll_deg])
     return np.asarray(core.dcm_from_ypr(float(yaw), float(pitch), float(roll)), dtype=np.float64)
 
@@ -199,20 +188,18 @@ def _drift(req: PredictionRequest) -> core.DriftPolynomial:
 
 
 def _history(req: PredictionRequest, t_out: FloatArray) -> core.AccelerationHistory | None:
-    return history_to_core(
-        req.acceleration, float(t_out[-1]), ("body", "acceleration"), "the output span"
-    )
+    return history_to_core(req.acceleration, float(t_out[-1]), ("body", "acceleration"))
 
 
 def history_to_core(
     acc: AccelerationHistory | StoredAccelerationHistory | None,
     t_end_s: float,
     loc: tuple[str | int, ...],
-    span: str,
 ) -> core.AccelerationHistory | None:
-    """An acceleration history in SI, checked: equal lengths, times in range and strictly
-    increasing, covering ``[0, t_end_s]`` (``span`` names what must be covered in the message),
-    specific force within bounds. ``loc`` is the history's path in the request."""
+    """An acceleration history in SI, checked: three components as long as the times, times
+    within the contract's range, then the core's preconditions (:func:`core.check_history`:
+    strictly increasing, covering ``[0, t_end_s]``, specific force within bounds), reported at
+    ``loc``, the history's path in the request."""
     if acc is None:
         return None
     if isinstance(acc, StoredAccelerationHistory):
@@ -236,29 +223,14 @@ def history_to_core(
         raise InvalidRequest.at(
             (*loc, "t_s"), f"times beyond +-{MAX_HISTORY_TIME_S:g} s", "out_of_range"
         )
-    bad = _strictly_increasing(t)
-    if bad is not None:
-        raise InvalidRequest.at(
-            (*loc, "t_s", bad), "times must be strictly increasing", "not_increasing"
-        )
-    if t[0] > 0.0 or t[-1] < t_end_s:
-        raise InvalidRequest.at(
-            (*loc, "t_s"),
-            f"the history spans [{t[0]:.9g}, {t[-1]:.9g}] s but must cover {span} "
-            f"[0, {t_end_s:.9g}] s",
-            "history_coverage",
-        )
     f = np.column_stack([acc.a_n, acc.a_e, acc.a_d]).astype(np.float64)
     f *= M_S2_PER_ACCELERATION_UNIT[acc.unit]
-    if np.abs(f).max() > MAX_SPECIFIC_FORCE_M_S2:
-        raise InvalidRequest.at(
-            loc,
-            f"specific force components beyond +-{MAX_SPECIFIC_FORCE_M_S2:g} m/s^2",
-            "out_of_range",
-        )
-    return core.AccelerationHistory(
+    history = core.AccelerationHistory(
         t_s=t, specific_force_ned_m_s2=f, interpolation=acc.interpolation
     )
+    with core_errors_at(history_locs(loc)):
+        core.check_history(history, t_end_s)
+    return history
 
 
 def _check_rotation(
@@ -310,7 +282,7 @@ def to_core_request(req: PredictionRequest, limits: Limits) -> CoreRequest:
     """
     notes: list[str] = []
     t_out = _output_times(req, limits)
-    attitude_np = _attitude_np(req, notes)
+    attitude_np = attitude_to_core(req.attitude, ("body", "attitude"), notes)
     drift = _drift(req)
     history = _history(req, t_out)
     site = core.Site(latitude_rad=math.radians(req.site.latitude_deg), height_m=req.site.height_m)

@@ -28,9 +28,10 @@ from typing import Any
 import numpy as np
 import orjson
 
+import core
 from api_schemas import InvalidRequest
 from api_schemas.errors import FieldError
-from api_schemas.units import AccelerationUnit
+from api_schemas.units import M_S2_PER_ACCELERATION_UNIT, AccelerationUnit
 from app.cache.tiered import TieredCache
 from app.http.body import ReceivedBody
 from core.arrays import FloatArray
@@ -215,17 +216,16 @@ def parse_history_csv(
     if values is None:  # something is wrong: find exactly what and where
         values = _slow_scan(rows, order)
     t = np.ascontiguousarray(values[:, 0])
-    bad = np.flatnonzero(np.diff(t) <= 0.0)
-    if bad.size:
-        i = int(bad[0]) + 1
-        raise _error(
-            rows[i][0],
-            "t_s",
-            f"time {float(t[i])!r} s is not after the one before, "
-            f"{float(t[i - 1])!r} s: times must be strictly increasing",
-            "not_increasing",
-        )
-    return ParsedHistory(t, np.ascontiguousarray(values[:, 1:]), unit)
+    a = np.ascontiguousarray(values[:, 1:])
+    # The core owns the preconditions on samples (order, range); its index is a data row.
+    samples = core.AccelerationHistory(t, a * M_S2_PER_ACCELERATION_UNIT[unit], "linear")
+    try:
+        core.check_history(samples)
+    except core.InputError as exc:
+        at = rows[exc.index][0] if exc.index is not None else None
+        column = "t_s" if exc.parameter == "history.t_s" else None
+        raise _error(at, column, exc.message, exc.kind) from None
+    return ParsedHistory(t, a, unit)
 
 
 def _payload(history: ParsedHistory) -> bytes:

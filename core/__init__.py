@@ -47,6 +47,7 @@ from core.model.frames import (
     quaternion_from_dcm,
     rotvec_from_dcm,
 )
+from core.model.history import MAX_SPECIFIC_FORCE_M_S2, check_history
 from core.types import (
     AccelerationHistory,
     Comparison,
@@ -63,6 +64,8 @@ __all__ = [
     "MethodEntry",
     "resolve_method",
     "check_inputs",
+    "check_history",
+    "MAX_SPECIFIC_FORCE_M_S2",
     "check_output_times",
     "WorkEstimate",
     "choose_method",

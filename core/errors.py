@@ -71,4 +71,15 @@ class WorkLimitError(InputError):
 
     Raised before or during a run instead of letting it run unbounded; ``parameter`` names the
     input to change (a looser ``tolerance``, a shorter horizon ``t_s``, a smaller ``drift``).
+    Its kind is ``work_limit`` unless told otherwise.
     """
+
+    def __init__(
+        self,
+        parameter: str,
+        message: str,
+        *,
+        index: int | None = None,
+        kind: str = "work_limit",
+    ) -> None:
+        super().__init__(parameter, message, index=index, kind=kind)

@@ -11,7 +11,7 @@ import numpy as np
 
 import core
 from api_schemas.cache_key import DOCUMENT_VERSION, cache_key
-from api_schemas.errors import FieldError, InvalidRequest
+from api_schemas.errors import FieldError, InvalidRequest, core_errors_at
 from api_schemas.identification.request import (
     _AXES,
     IDENTIFICATION_VERSION,
@@ -23,8 +23,7 @@ from api_schemas.identification.request import (
     _Common,
 )
 from api_schemas.limits import Limits
-from api_schemas.request import Attitude
-from api_schemas.to_core import history_to_core, output_grid
+from api_schemas.to_core import attitude_to_core, history_to_core, output_grid
 from api_schemas.units import M_S2_PER_ACCELERATION_UNIT, RAD_S_PER_RATE_UNIT
 from core import identify as ci
 from core.arrays import FloatArray
@@ -54,35 +53,11 @@ class CoreIdentification:
     notes: tuple[str, ...] = ()
 
 
-def _attitude(att: Attitude, loc: tuple[str | int, ...], notes: list[str]) -> FloatArray:
-    if att.quaternion is not None:
-        given = {"yaw_deg", "pitch_deg", "roll_deg"} & att.model_fields_set
-        if given:
-            raise InvalidRequest.at(
-                loc, "give either yaw/pitch/roll or quaternion, not both", "attitude_form"
-            )
-        q = np.asarray(att.quaternion, dtype=np.float64)
-        norm = float(np.linalg.norm(q))
-        if abs(norm - 1.0) > 1e-12:
-            notes.append(
-                f"{'.'.join(map(str, loc[1:]))}.quaternion had norm {norm:.9g}; normalized"
-            )
-        return np.asarray(core.dcm_from_quaternion(q / norm), dtype=np.float64)
-    yaw, pitch, roll = np.radians([att.yaw_deg, att.pitch_deg, att.roll_deg])
-    return np.asarray(core.dcm_from_ypr(float(yaw), float(pitch), float(roll)), dtype=np.float64)
-
-
 def _times(t_list: list[float], loc: tuple[str | int, ...], limits: Limits) -> FloatArray:
-    t = np.asarray(t_list, dtype=np.float64)
-    if t[0] < 0.0:
-        raise InvalidRequest.at((*loc, 0), "reading times start at 0 or later", "negative_time")
-    bad = np.flatnonzero(np.diff(t) <= 0.0)
-    if bad.size:
-        raise InvalidRequest.at(
-            (*loc, int(bad[0]) + 1), "times must be strictly increasing", "not_increasing"
-        )
-    if t[-1] <= 0.0:
-        raise InvalidRequest.at(loc, "the last reading must be after t = 0", "no_information")
+    with core_errors_at(
+        {"t_s": loc, "t_s[i]": loc}
+    ):  # the core owns the order, the sign, the last reading
+        t = ci.check_reading_times(t_list)
     if t[-1] > limits.max_horizon_s:
         raise InvalidRequest.at(
             (*loc, len(t) - 1), f"at most {limits.max_horizon_s:g} s allowed", "horizon_too_long"
@@ -232,10 +207,8 @@ def to_core_identification(
                     "drift angles beyond 10 rad: are they in rad?",
                     "out_of_range",
                 )
-            att = _attitude(e.attitude, (*loc, "attitude"), notes)
-            hist = history_to_core(
-                e.acceleration, float(t[-1]), (*loc, "acceleration"), "the readings"
-            )
+            att = attitude_to_core(e.attitude, (*loc, "attitude"), notes)
+            hist = history_to_core(e.acceleration, float(t[-1]), (*loc, "acceleration"))
             exp = ci.BenchExperiment(
                 e.name, att, t, _sigma(e.measurements.sigma_rad, t.size), phi, hist
             )
@@ -297,10 +270,8 @@ def to_core_identification(
             read = np.zeros((t.size, 3), dtype=bool)
             for axis in pe.measurements.axes or list(_AXES):
                 read[:, _AXES.index(axis)] = True
-            att = _attitude(pe.attitude, (*loc, "attitude"), notes)
-            hist = history_to_core(
-                pe.acceleration, float(t[-1]), (*loc, "acceleration"), "the readings"
-            )
+            att = attitude_to_core(pe.attitude, (*loc, "attitude"), notes)
+            hist = history_to_core(pe.acceleration, float(t[-1]), (*loc, "acceleration"))
             exp = ci.BenchExperiment(
                 pe.name, att, t, _sigma(pe.measurements.sigma_rad, t.size), None, hist, read
             )
@@ -396,4 +367,6 @@ def identification_invalid_request(exc: core.InputError) -> InvalidRequest:
         parts.append(int(p) if p.isdigit() else p)
     if len(parts) > 1 and parts[1] == "terms":
         parts.insert(1, "model")
-    return InvalidRequest([FieldError(tuple(parts), exc.message, "model_precondition")])
+    if exc.index is not None:
+        parts.append(exc.index)
+    return InvalidRequest([FieldError(tuple(parts), exc.message, exc.kind)])

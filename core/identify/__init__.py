@@ -12,6 +12,7 @@ from core.identify.estimate import (
     plan_test,
     readable_null_space,
 )
+from core.identify.forward import check_reading_times
 from core.identify.positions import position_set
 from core.identify.problem import (
     RANK_RTOL,
@@ -46,4 +47,5 @@ __all__ = [
     "MAX_FORWARD_SOLVES",
     "HUBER_C",
     "position_set",
+    "check_reading_times",
 ]

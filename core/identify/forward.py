@@ -6,7 +6,7 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from core.arrays import BoolArray, FloatArray
 from core.errors import InputError, WorkLimitError
@@ -23,8 +23,10 @@ from core.identify.quadrature import (
     _rodrigues,
 )
 from core.methods.picard import solve_picard
+from core.methods.solve import check_output_times
 from core.model.compiled import compile_model
 from core.model.frames import skew
+from core.model.history import check_history
 from core.model.polynomial import compile_polynomial
 from core.types import DriftPolynomial, PlatformModel
 
@@ -120,6 +122,27 @@ def _evaluate(
     return phi_read, jac
 
 
+def check_reading_times(t_s: ArrayLike) -> FloatArray:
+    """An experiment's reading times as float64, checked as output times are
+    (:func:`core.methods.solve.check_output_times`: from 0 on, strictly increasing), the last
+    after ``t = 0`` (a reading at 0 alone carries no information).
+
+    Raises
+    ------
+    InputError
+        Naming ``t_s``, with the index of the first time at fault.
+    """
+    t = check_output_times(t_s)
+    if t[-1] <= 0.0:
+        raise InputError("t_s", "the last reading must be after t = 0", kind="no_information")
+    return t
+
+
+def _at(exc: InputError, parameter: str) -> InputError:
+    """``exc`` renamed to ``parameter`` (its place in the problem), index and kind kept."""
+    return type(exc)(parameter, exc.message, index=exc.index, kind=exc.kind)
+
+
 def _prepare(problem: IdentificationProblem) -> tuple[list[_Experiment], NDArray[np.int64]]:
     if not problem.terms:
         raise InputError("terms", "at least one term is needed")
@@ -143,15 +166,10 @@ def _prepare(problem: IdentificationProblem) -> tuple[list[_Experiment], NDArray
     nodes = 0
     for i, spec in enumerate(problem.experiments):
         loc = f"experiments.{i}"
-        t = np.asarray(spec.t_s, dtype=float)
-        if t.ndim != 1 or t.size == 0:
-            raise InputError(f"{loc}.measurements.t_s", "no measurement times")
-        if not np.all(np.isfinite(t)) or t[0] < 0.0:
-            raise InputError(f"{loc}.measurements.t_s", "times must be finite and >= 0")
-        if t.size > 1 and np.any(np.diff(t) <= 0.0):
-            raise InputError(f"{loc}.measurements.t_s", "times must be strictly increasing")
-        if t[-1] <= 0.0:
-            raise InputError(f"{loc}.measurements.t_s", "the last reading must be after t = 0")
+        try:
+            t = check_reading_times(spec.t_s)
+        except InputError as exc:
+            raise _at(exc, f"{loc}.measurements.t_s") from None
         sigma = np.broadcast_to(np.asarray(spec.sigma_rad, dtype=float), (t.size, 3))
         mask = spec.mask()
         if mask.shape != (t.size, 3):
@@ -174,14 +192,14 @@ def _prepare(problem: IdentificationProblem) -> tuple[list[_Experiment], NDArray
             earth_rate_rad_s=problem.earth_rate_rad_s,
         )
         try:
+            if spec.history is not None:
+                check_history(spec.history, float(t[-1]))  # covering [0, last reading]
             compiled = compile_model(model)
         except InputError as exc:
             name = exc.parameter.replace("history", "acceleration").replace(
                 "attitude_np", "attitude"
             )
-            raise InputError(f"{loc}.{name}", exc.message) from None
-        if not compiled.history.covers(0.0, float(t[-1])):
-            raise InputError(f"{loc}.acceleration.t_s", "the history must cover [0, last reading]")
+            raise _at(exc, f"{loc}.{name}") from None
         nu = np.linalg.norm(
             compiled.polynomial(compiled.specific_force_p0(np.linspace(0.0, t[-1], 65))), axis=1
         )

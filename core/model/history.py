@@ -168,6 +168,7 @@ def check_history(history: AccelerationHistory, t_end_s: float | None = None) ->
             "history.specific_force_ned_m_s2",
             f"component {'NED'[j]} is {a[i, j]:.6g} m/s^2 at t = {t[i]:.9g} s (sample {i}),"
             f" beyond +-{MAX_SPECIFIC_FORCE_M_S2:g} m/s^2",
+            index=int(i),
             kind="out_of_range",
         )
     if t_end_s is not None and (t[0] > 0.0 or t[-1] < t_end_s):

@@ -108,15 +108,29 @@ def test_cache_key_is_deterministic_and_order_free() -> None:
 
 def test_core_errors_are_reported_at_request_fields() -> None:
     cases = {
-        "history.t_s": ["body", "acceleration", "t_s"],
-        "site.latitude_rad": ["body", "site", "latitude_deg"],
-        "quaternion": ["body", "attitude", "quaternion"],
-        "t_s": ["body", "output"],
-        "drift.powers": ["body", "drift", "terms"],
-        "history.something_new": ["body", "acceleration"],
-        "unheard_of": ["body"],
+        # core parameter: (request path, named exactly by the table)
+        "history.t_s": (["body", "acceleration", "t_s"], True),
+        "site.latitude_rad": (["body", "site", "latitude_deg"], True),
+        "quaternion": (["body", "attitude", "quaternion"], True),
+        "t_s": (["body", "output"], True),
+        "drift.powers": (["body", "drift", "terms"], True),
+        "history.something_new": (["body", "acceleration"], False),
+        "unheard_of": (["body"], False),
     }
-    for parameter, loc in cases.items():
+    for parameter, (loc, exact) in cases.items():
         error = invalid_request_from_core(core.InputError(parameter, "bad")).errors[0]
         assert list(error.loc) == loc
-        assert parameter in error.msg and error.type == "model_precondition"
+        assert error.type == "model_precondition"
+        # A field the path names needs no core name; a parent is told which part of it.
+        assert error.msg == ("bad" if exact else f"{parameter}: bad")
+
+
+def test_core_errors_at_an_element_end_their_path_with_its_index_and_type() -> None:
+    cases = {
+        "history.t_s": ["body", "acceleration", "t_s", 7],
+        "t_s": ["body", "output", "t_s", 7],  # an element of the grid is one of t_s
+    }
+    for parameter, loc in cases.items():
+        exc = core.InputError(parameter, "bad", index=7, kind="not_increasing")
+        error = invalid_request_from_core(exc).errors[0]
+        assert (list(error.loc), error.type) == (loc, "not_increasing")

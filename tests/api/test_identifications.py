@@ -251,13 +251,14 @@ async def test_bad_input_is_422_with_the_field_path(
     ]
     req = variant()
     req["experiments"][0]["measurements"]["t_s"][5] = 1.0
-    assert _loc(await api.post("/v1/identifications", json=req))[:5] == [
-        "body",
-        "experiments",
-        0,
-        "measurements",
-        "t_s",
-    ]
+    error = (await api.post("/v1/identifications", json=req)).json()["errors"][0]
+    assert error["loc"] == ["body", "experiments", 0, "measurements", "t_s", 5]
+    assert error["type"] == "not_increasing"  # the core's check, at the reading at fault
+    req = variant()
+    req["experiments"][1]["attitude"] = {"quaternion": [1.0, 0.1, 0.0, 0.0]}
+    error = (await api.post("/v1/identifications", json=req)).json()["errors"][0]
+    assert error["loc"] == ["body", "experiments", 1, "attitude", "quaternion"]
+    assert error["type"] == "quaternion_norm" and "0.001" in error["msg"]
 
 
 async def test_test_plan_with_ready_made_positions(api: httpx.AsyncClient) -> None:

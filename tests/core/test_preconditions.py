@@ -34,7 +34,7 @@ CASES = [
     ("history starts late", _with_history([1.0, 5.0, 9.0]), [0.0, 9.0], "history.t_s", None,
      "history_coverage"),
     ("history too strong", _with_history([0.0, 9.0], peak=2e4), [0.0, 9.0],
-     "history.specific_force_ned_m_s2", None, "out_of_range"),
+     "history.specific_force_ned_m_s2", 1, "out_of_range"),
     ("history one sample", _with_history([0.0]), [0.0], "history.t_s", None, "too_short"),
 ]  # fmt: skip
 
