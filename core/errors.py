@@ -17,7 +17,10 @@ at the request field it came from. Under the same root, outside the core:
 
 from __future__ import annotations
 
-__all__ = ["GyrodriftError", "InputError", "WorkLimitError"]
+import numpy as np
+from numpy.typing import ArrayLike
+
+__all__ = ["GyrodriftError", "InputError", "WorkLimitError", "require_increasing"]
 
 
 class GyrodriftError(Exception):
@@ -47,13 +50,15 @@ class InputError(GyrodriftError, ValueError):
         message: str,
         *,
         index: int | None = None,
-        kind: str = "model_precondition",
+        kind: str | None = None,
     ) -> None:
         super().__init__(f"{parameter}: {message}")
         self.parameter = parameter
         self.message = message
         self.index = index
-        self.kind = kind
+        self.kind = kind or self.default_kind
+
+    default_kind = "model_precondition"
 
     def __reduce__(self) -> tuple[object, ...]:
         # Keyword-only fields survive pickling (a worker process raises, the server reports).
@@ -61,7 +66,7 @@ class InputError(GyrodriftError, ValueError):
 
 
 def _rebuild(
-    cls: type[InputError], parameter: str, message: str, index: int | None, kind: str
+    cls: type[InputError], parameter: str, message: str, index: int | None, kind: str | None
 ) -> InputError:
     return cls(parameter, message, index=index, kind=kind)
 
@@ -74,12 +79,22 @@ class WorkLimitError(InputError):
     Its kind is ``work_limit`` unless told otherwise.
     """
 
-    def __init__(
-        self,
-        parameter: str,
-        message: str,
-        *,
-        index: int | None = None,
-        kind: str = "work_limit",
-    ) -> None:
-        super().__init__(parameter, message, index=index, kind=kind)
+    default_kind = "work_limit"
+
+
+def require_increasing(t: ArrayLike, parameter: str, noun: str) -> None:
+    """Raise an :class:`InputError` at the first of ``t`` not after its predecessor.
+
+    ``noun`` names an element in the message (``"sample"``, ``"time"``).
+    """
+    t = np.asarray(t, dtype=float)
+    steps = np.diff(t) <= 0.0
+    if np.any(steps):
+        i = int(np.argmax(steps)) + 1
+        raise InputError(
+            parameter,
+            f"times must be strictly increasing: {noun} {i} (t = {t[i]:.9g} s) is not after"
+            f" {noun} {i - 1} (t = {t[i - 1]:.9g} s)",
+            index=i,
+            kind="not_increasing",
+        )

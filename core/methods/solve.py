@@ -12,7 +12,7 @@ from numpy.typing import ArrayLike
 from scipy.spatial.transform import Rotation
 
 from core.arrays import FloatArray
-from core.errors import InputError
+from core.errors import InputError, require_increasing
 from core.methods.analytic.propagation import solve_analytic
 from core.methods.cost import choose_method
 from core.methods.reference import solve_reference
@@ -65,16 +65,7 @@ def check_output_times(t_s: ArrayLike) -> FloatArray:
             index=0,
             kind="negative_time",
         )
-    steps = np.diff(t) <= 0.0
-    if np.any(steps):
-        first = int(np.argmax(steps)) + 1
-        raise InputError(
-            "t_s",
-            f"times must be strictly increasing: t[{first}] = {t[first]:.9g} s is not after"
-            f" t[{first - 1}] = {t[first - 1]:.9g} s",
-            index=first,
-            kind="not_increasing",
-        )
+    require_increasing(t, "t_s", "time")
     return t
 
 
@@ -205,6 +196,15 @@ def _validate_options(
             raise InputError(name, f"asks for more than {MAX_CHECKS} steps over the horizon")
 
 
+def _set_up(
+    model: PlatformModel, t_s: ArrayLike, method: str, o: _Options
+) -> tuple[SolverName, CompiledModel, FloatArray]:
+    """Check everything, pick the solver and compile the model: what predict and compare share."""
+    t = check_inputs(model, t_s)
+    _validate_options(o.tolerance, o.rtol, t, o.check_step_s, o.max_interval_s, o.representation)
+    return resolve_method(model, t, method, o.tolerance), compile_model(model), t
+
+
 def predict(
     model: PlatformModel,
     t_s: ArrayLike,
@@ -251,11 +251,8 @@ def predict(
     InputError
         Bad inputs, naming the parameter.
     """
-    t = check_inputs(model, t_s)
     options = _Options(tolerance, representation, check_step_s, max_interval_s, rtol)
-    _validate_options(tolerance, rtol, t, check_step_s, max_interval_s, representation)
-    solver = resolve_method(model, t, method, tolerance)
-    problem = compile_model(model)
+    solver, problem, t = _set_up(model, t_s, method, options)
     return _run(solver, problem, t, options)
 
 
@@ -303,11 +300,8 @@ def compare(
     peak memory (tracing slows the code, so the two are not measured in the same run).
     Deviations are defined in :class:`core.types.Comparison`.
     """
-    t = check_inputs(model, t_s)
     options = _Options(tolerance, representation, check_step_s, max_interval_s, rtol)
-    _validate_options(tolerance, rtol, t, check_step_s, max_interval_s, representation)
-    solver = resolve_method(model, t, method, tolerance)
-    problem = compile_model(model)
+    solver, problem, t = _set_up(model, t_s, method, options)
     solution, ta, ma = _measure(lambda: _run(solver, problem, t, options))
     reference, tr, mr = _measure(lambda: _run("numerical", problem, t, options))
     scale = float(np.max(reference.nu_rad_s))

@@ -9,7 +9,7 @@ from numpy.typing import ArrayLike
 from scipy.interpolate import CubicSpline
 
 from core.arrays import FloatArray
-from core.errors import InputError
+from core.errors import InputError, require_increasing
 from core.types import AccelerationHistory
 
 __all__ = [
@@ -151,16 +151,7 @@ def check_history(history: AccelerationHistory, t_end_s: float | None = None) ->
         )
     if not (np.all(np.isfinite(t)) and np.all(np.isfinite(a))):
         raise InputError("history", "sample times and values must be finite", kind="not_finite")
-    steps = np.diff(t) <= 0.0
-    if np.any(steps):
-        first = int(np.argmax(steps)) + 1
-        raise InputError(
-            "history.t_s",
-            f"times must be strictly increasing: sample {first} (t = {t[first]:.9g} s) is not"
-            f" after sample {first - 1} (t = {t[first - 1]:.9g} s)",
-            index=first,
-            kind="not_increasing",
-        )
+    require_increasing(t, "history.t_s", "sample")
     peak = float(np.max(np.abs(a)))
     if peak > MAX_SPECIFIC_FORCE_M_S2:
         i, j = np.unravel_index(int(np.argmax(np.abs(a))), a.shape)
