@@ -11,8 +11,9 @@ from __future__ import annotations
 import re
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, Field, model_validator
 
+from api_schemas.parse import StrictModel
 from api_schemas.problem import Problem
 
 __all__ = [
@@ -39,11 +40,7 @@ PATH_PATTERN = r"^[A-Za-z_][A-Za-z0-9_]*(\.([A-Za-z_][A-Za-z0-9_]*|[0-9]+))*$"
 _PATH = re.compile(PATH_PATTERN)
 
 
-class _Strict(BaseModel):
-    model_config = ConfigDict(strict=True, extra="forbid", allow_inf_nan=False)
-
-
-class JobRequest(_Strict):
+class JobRequest(StrictModel):
     """What ``submit_job`` takes. ``request`` is validated by kind (sweep: ``SweepRequest``)."""
 
     kind: JobKind = Field(description="prediction, identification or sweep.")
@@ -67,7 +64,7 @@ class Job(BaseModel):
     error: Problem | None = Field(None, description="Why the job failed (problem details).")
 
 
-class SweepVary(_Strict):
+class SweepVary(StrictModel):
     path: str = Field(
         pattern=PATH_PATTERN,
         max_length=200,
@@ -76,7 +73,7 @@ class SweepVary(_Strict):
     values: list[Any] = Field(min_length=1, description="Values taken at the path.")
 
 
-class MonteCarloCoefficients(_Strict):
+class MonteCarloCoefficients(StrictModel):
     """One of: ``sigma`` (independent), ``covariance`` (with ``parameters`` in the order of an
     identification; default: every term's x, y, z in order), or ``identification_id``."""
 
@@ -110,7 +107,7 @@ class MonteCarloCoefficients(_Strict):
         return self
 
 
-class MonteCarlo(_Strict):
+class MonteCarlo(StrictModel):
     samples: int = Field(ge=1, description="Number of samples (cases).")
     seed: int = Field(0, ge=0, le=2**63 - 1, description="Seed: the same seed, the same samples.")
     coefficients: MonteCarloCoefficients
@@ -128,7 +125,7 @@ class MonteCarlo(_Strict):
         return self
 
 
-class SweepRequest(_Strict):
+class SweepRequest(StrictModel):
     base: dict[str, Any] = Field(description="A PredictionRequest: what every case starts from.")
     vary: list[SweepVary] | None = Field(
         None, min_length=1, max_length=16, description="Cartesian product of these values."

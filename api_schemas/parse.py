@@ -3,7 +3,7 @@
 Every POST of the contract goes through :func:`parse_document` (predictions, identifications,
 test plans): orjson decodes the body, a key given twice in one object is refused (orjson would
 keep the last silently), and the route's model validates it with the service's ``Limits`` in
-the validation context, where the models' validators read them (``_limits``, ``_too_long``).
+the validation context, where the models' validators read them (``limits_of``, ``refuse_too_long``).
 Long arrays of plain numbers are validated in one numpy call (``Numbers``).
 """
 
@@ -17,6 +17,7 @@ import numpy as np
 import orjson
 from pydantic import (
     BaseModel,
+    ConfigDict,
     ValidationError,
     ValidationInfo,
     ValidatorFunctionWrapHandler,
@@ -27,19 +28,37 @@ from pydantic_core import PydanticCustomError
 from api_schemas.errors import FieldError, InvalidRequest
 from api_schemas.limits import Limits
 
-__all__ = ["Numbers", "parse_document"]
+__all__ = [
+    "StrictModel",
+    "Numbers",
+    "parse_document",
+    "limits_of",
+    "refuse_too_long",
+    "INLINE_TAG",
+    "STORED_TAG",
+]
+
+
+class StrictModel(BaseModel):
+    """The base of every request model: strict JSON types (no "1.5" for 1.5), unknown fields
+    rejected, NaN/Infinity rejected."""
+
+    model_config = ConfigDict(strict=True, extra="forbid", allow_inf_nan=False)
+
 
 LIMITS_CONTEXT_KEY = "limits"
 M = TypeVar("M", bound=BaseModel)
 
 
-def _limits(info: ValidationInfo) -> Limits:
+def limits_of(info: ValidationInfo) -> Limits:
+    """The service's limits, from a validator's context (the defaults outside a request)."""
     context = info.context if isinstance(info.context, dict) else {}
     limits = context.get(LIMITS_CONTEXT_KEY)
     return limits if isinstance(limits, Limits) else Limits()
 
 
-def _too_long(value: Any, limit: int, what: str) -> None:
+def refuse_too_long(value: Any, limit: int, what: str) -> None:
+    """A validator's refusal of a list longer than ``limit`` (``what`` names its items)."""
     # Runs before item validation so a list far over the limit is not validated item by item.
     if isinstance(value, list) and len(value) > limit:
         raise PydanticCustomError(
@@ -72,13 +91,15 @@ Numbers = Annotated[list[float], WrapValidator(_numbers_fast)]
 
 # The tags of the two forms of a prediction's ``acceleration`` (``api_schemas.request``'s
 # ``AccelerationInput``); pydantic puts them in error locations, parse_document takes them out.
-_INLINE, _STORED = "inline", "stored"
+INLINE_TAG, STORED_TAG = "inline", "stored"
 
 
 def _untagged(loc: tuple[str | int, ...]) -> tuple[str | int, ...]:
-    """The error location without the union tag pydantic puts after ``acceleration``."""
-    if len(loc) > 2 and loc[:2] == ("body", "acceleration") and loc[2] in (_INLINE, _STORED):
-        return (*loc[:2], *loc[3:])
+    """The error location without the union tag pydantic puts after ``acceleration`` (of a
+    prediction, or of an identification's experiment)."""
+    for i in range(len(loc) - 1):
+        if loc[i] == "acceleration" and loc[i + 1] in (INLINE_TAG, STORED_TAG):
+            return (*loc[: i + 1], *loc[i + 2 :])
     return loc
 
 

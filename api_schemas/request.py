@@ -1,9 +1,9 @@
 """The v1 request document: what a client sends to ``POST /v1/predictions``.
 
-Units are the client's (degrees, deg/h, g...) as named in each field; ``api_schemas.convert``
+Units are the client's (degrees, deg/h, g...) as named in each field; ``api_schemas.to_core``
 turns a validated request into SI core inputs, once. Checks that need only one field live here;
-checks across fields (lengths that must match, a history that must cover the output span) live in
-``convert`` where every field is known.
+checks across fields (lengths that must match) live in ``to_core`` where every field is known,
+and the model's own preconditions (time order, coverage, the quaternion's norm) in the core.
 """
 
 from __future__ import annotations
@@ -11,8 +11,6 @@ from __future__ import annotations
 from typing import Annotated, Any, Literal
 
 from pydantic import (
-    BaseModel,
-    ConfigDict,
     Discriminator,
     Field,
     GetJsonSchemaHandler,
@@ -24,7 +22,15 @@ from pydantic.json_schema import JsonSchemaValue
 from pydantic_core import CoreSchema, PydanticCustomError
 
 from api_schemas.limits import Limits
-from api_schemas.parse import _INLINE, _STORED, Numbers, _limits, _too_long, parse_document
+from api_schemas.parse import (
+    INLINE_TAG,
+    STORED_TAG,
+    Numbers,
+    StrictModel,
+    limits_of,
+    parse_document,
+    refuse_too_long,
+)
 from api_schemas.units import AccelerationUnit, RateUnit
 from core import EARTH_RATE_RAD_S, QUATERNION_NORM_TOLERANCE
 
@@ -43,17 +49,11 @@ __all__ = [
 ]
 
 
-class _Strict(BaseModel):
-    """Strict JSON types (no "1.5" for 1.5), unknown fields rejected, NaN/Infinity rejected."""
-
-    model_config = ConfigDict(strict=True, extra="forbid", allow_inf_nan=False)
-
-
 Samples = Annotated[Numbers, Field(min_length=2)]
 Vector3 = Annotated[list[float], Field(min_length=3, max_length=3)]
 
 
-class Site(_Strict):
+class Site(StrictModel):
     """Where the platform stands on the Earth."""
 
     latitude_deg: float = Field(
@@ -67,7 +67,7 @@ class Site(_Strict):
     )
 
 
-class Attitude(_Strict):
+class Attitude(StrictModel):
     """Initial platform attitude ``C_np(0)`` (platform X/Y/Z coordinates to NED).
 
     Give either yaw/pitch/roll (intrinsic z-y'-x'': ``C_np = Rz(yaw) Ry(pitch) Rx(roll)``,
@@ -142,7 +142,7 @@ class Attitude(_Strict):
         return schema
 
 
-class DriftTerm(_Strict):
+class DriftTerm(StrictModel):
     """One monomial of the drift polynomial: ``k * fX**a1 * fY**a2 * fZ**a3`` per platform axis."""
 
     powers: Annotated[list[Annotated[int, Field(ge=0)]], Field(min_length=3, max_length=3)] = Field(
@@ -158,7 +158,7 @@ class DriftTerm(_Strict):
     @field_validator("powers")
     @classmethod
     def _order_within_limit(cls, powers: list[int], info: ValidationInfo) -> list[int]:
-        limit = _limits(info).max_polynomial_order
+        limit = limits_of(info).max_polynomial_order
         if sum(powers) > limit:
             raise PydanticCustomError(
                 "order_too_high",
@@ -168,7 +168,7 @@ class DriftTerm(_Strict):
         return powers
 
 
-class Drift(_Strict):
+class Drift(StrictModel):
     """Gyro drift rate as a polynomial of the specific force in platform axes.
 
     ``omega_j = sum_k coefficients[k][j] * fX**a1 * fY**a2 * fZ**a3`` (j = X, Y, Z); at rest
@@ -187,11 +187,11 @@ class Drift(_Strict):
     @field_validator("terms", mode="before")
     @classmethod
     def _not_too_many(cls, value: Any, info: ValidationInfo) -> Any:
-        _too_long(value, _limits(info).max_terms, "terms")
+        refuse_too_long(value, limits_of(info).max_terms, "terms")
         return value
 
 
-class AccelerationHistory(_Strict):
+class AccelerationHistory(StrictModel):
     """Specific force at the site in NED (what an accelerometer fixed there reads).
 
     At rest it is ``(0, 0, -g)``: Down component negative. The samples must cover the output span
@@ -214,11 +214,11 @@ class AccelerationHistory(_Strict):
     @field_validator("t_s", "a_n", "a_e", "a_d", mode="before")
     @classmethod
     def _not_too_many(cls, value: Any, info: ValidationInfo) -> Any:
-        _too_long(value, _limits(info).max_samples, "samples")
+        refuse_too_long(value, limits_of(info).max_samples, "samples")
         return value
 
 
-class StoredAccelerationHistory(_Strict):
+class StoredAccelerationHistory(StrictModel):
     """A specific-force history uploaded before (``POST /v1/histories``), by its id.
 
     The service replaces it by the stored samples before validation: the prediction is the one
@@ -237,8 +237,8 @@ class StoredAccelerationHistory(_Strict):
 def _history_form(value: Any) -> str:
     """Which form of ``acceleration`` a value is: by id when it names ``history_id``."""
     if isinstance(value, dict):
-        return _STORED if "history_id" in value else _INLINE
-    return _STORED if isinstance(value, StoredAccelerationHistory) else _INLINE
+        return STORED_TAG if "history_id" in value else INLINE_TAG
+    return STORED_TAG if isinstance(value, StoredAccelerationHistory) else INLINE_TAG
 
 
 OutputSeries = Literal[
@@ -260,7 +260,7 @@ OUTPUT_SERIES: tuple[str, ...] = (
 """What ``output.include`` may name: the document's series and its interval table."""
 
 
-class OutputGrid(_Strict):
+class OutputGrid(StrictModel):
     """Times at which to report the drift: either ``t_end_s`` with ``step_s``, or ``t_s``.
 
     ``t_end_s``/``step_s``: the grid 0, step, 2 step, ... up to ``t_end_s``, which is included
@@ -276,7 +276,7 @@ class OutputGrid(_Strict):
     @field_validator("t_s", mode="before")
     @classmethod
     def _not_too_many(cls, value: Any, info: ValidationInfo) -> Any:
-        _too_long(value, _limits(info).max_output_points, "output points")
+        refuse_too_long(value, limits_of(info).max_output_points, "output points")
         return value
 
     include: list[OutputSeries] | None = Field(
@@ -289,14 +289,14 @@ class OutputGrid(_Strict):
 
 
 AccelerationInput = Annotated[
-    Annotated[AccelerationHistory, Tag(_INLINE)]
-    | Annotated[StoredAccelerationHistory, Tag(_STORED)],
+    Annotated[AccelerationHistory, Tag(INLINE_TAG)]
+    | Annotated[StoredAccelerationHistory, Tag(STORED_TAG)],
     Discriminator(_history_form),
 ]
 """An acceleration history inline, or by the id of an uploaded one (``history_id``)."""
 
 
-class PredictionRequest(_Strict):
+class PredictionRequest(StrictModel):
     """A drift prediction problem: site, initial attitude, drift model, acceleration, output grid.
 
     Frames: NED at the site (fixed on the Earth); inertial = NED at t = 0; platform axes X, Y, Z.

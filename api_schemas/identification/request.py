@@ -11,8 +11,6 @@ from __future__ import annotations
 from typing import Annotated, Any, Literal
 
 from pydantic import (
-    BaseModel,
-    ConfigDict,
     Discriminator,
     Field,
     Tag,
@@ -21,7 +19,7 @@ from pydantic import (
 
 import core
 from api_schemas.limits import Limits
-from api_schemas.parse import parse_document
+from api_schemas.parse import StrictModel, parse_document
 from api_schemas.request import (
     AccelerationInput,
     Attitude,
@@ -61,16 +59,12 @@ Axis = Literal["x", "y", "z"]
 _AXES: tuple[Axis, Axis, Axis] = ("x", "y", "z")
 
 
-class _Strict(BaseModel):
-    model_config = ConfigDict(strict=True, extra="forbid", allow_inf_nan=False)
-
-
 Powers = Annotated[list[Annotated[int, Field(ge=0)]], Field(min_length=3, max_length=3)]
 Vector3 = Annotated[list[float], Field(min_length=3, max_length=3)]
 PositiveSigma = Annotated[float, Field(gt=0.0)]
 
 
-class ModelTerm(_Strict):
+class ModelTerm(StrictModel):
     """A monomial ``fX**a1 fY**a2 fZ**a3`` of the drift polynomial and what is known of it."""
 
     powers: Powers = Field(description="Exponents [a1, a2, a3] of fX, fY, fZ (platform axes).")
@@ -103,7 +97,7 @@ class ModelTerm(_Strict):
         return axes
 
 
-class DriftModel(_Strict):
+class DriftModel(StrictModel):
     """The drift polynomial to identify: its monomials and the units of their coefficients."""
 
     rate_unit: RateUnit = Field(
@@ -115,7 +109,7 @@ class DriftModel(_Strict):
     terms: list[ModelTerm] = Field(min_length=1, description="Monomials, each powers at most once.")
 
 
-class AxisReadings(_Strict):
+class AxisReadings(StrictModel):
     """Drift-angle readings per platform axis, rad, aligned with ``t_s``. An axis not read is
     omitted (or null); a single reading not taken is null."""
 
@@ -124,7 +118,7 @@ class AxisReadings(_Strict):
     z: list[float | None] | None = None
 
 
-class AxisSigma(_Strict):
+class AxisSigma(StrictModel):
     """Standard deviation of the readings of each axis, rad."""
 
     x: PositiveSigma
@@ -143,7 +137,7 @@ Sigma = Annotated[
 """One sigma for every reading, or one per axis: errors point at the number or at x/y/z."""
 
 
-class Measurements(_Strict):
+class Measurements(StrictModel):
     """Drift-angle readings of one experiment: the rotation vector of ``C_ip(0)^T C_ip(t)`` in
     initial platform axes, zero at t = 0 by definition."""
 
@@ -156,7 +150,7 @@ class Measurements(_Strict):
     )
 
 
-class Experiment(_Strict):
+class Experiment(StrictModel):
     """One bench run: the platform in one attitude (at rest, or on a rate table)."""
 
     name: str = Field(min_length=1, max_length=100, description="Name, unique in the request.")
@@ -171,7 +165,7 @@ class Experiment(_Strict):
     measurements: Measurements
 
 
-class _Common(_Strict):
+class _Common(StrictModel):
     site: Site
     gravity_m_s2: float | None = Field(
         None,
@@ -212,7 +206,7 @@ class IdentificationRequest(_Common):
     )
 
 
-class PlannedMeasurements(_Strict):
+class PlannedMeasurements(StrictModel):
     """The sampling of a planned experiment: reading times and sigma (no values)."""
 
     t_s: list[float] = Field(
@@ -222,23 +216,23 @@ class PlannedMeasurements(_Strict):
     axes: list[Axis] | None = Field(None, min_length=1, description="Axes read; omitted: all.")
 
 
-class PlannedExperiment(_Strict):
+class PlannedExperiment(StrictModel):
     name: str = Field(min_length=1, max_length=100)
     attitude: Attitude = Field(default_factory=Attitude)
     acceleration: AccelerationInput | None = None
     measurements: PlannedMeasurements
 
 
-class Tumble(_Strict):
+class Tumble(StrictModel):
     axis: Axis = Field(description="Platform axis held horizontal, pointing North.")
     steps: int = Field(8, ge=2, le=72, description="Equal steps of 360/steps deg about it.")
 
 
-class TumblePositions(_Strict):
+class TumblePositions(StrictModel):
     tumble: Tumble
 
 
-class Sampling(_Strict):
+class Sampling(StrictModel):
     """Reading times of every ready-made position: ``t_end_s`` with ``step_s`` (the grid step,
     2 step, ... up to t_end_s) or explicit ``t_s``; and the sigma of a reading."""
 

@@ -255,6 +255,12 @@ async def test_bad_input_is_422_with_the_field_path(
     assert error["loc"] == ["body", "experiments", 0, "measurements", "t_s", 5]
     assert error["type"] == "not_increasing"  # the core's check, at the reading at fault
     req = variant()
+    req["experiments"][1]["acceleration"] = {"t_s": [0.0, 1.0], "a_n": [0.0, 0.0],
+                                             "a_e": [0.0, 0.0], "a_d": [-9.8, "x"]}  # fmt: skip
+    error = (await api.post("/v1/identifications", json=req)).json()["errors"][0]
+    # No union tag ("inline") in the path, as in a prediction's acceleration.
+    assert error["loc"] == ["body", "experiments", 1, "acceleration", "a_d", 1]
+    req = variant()
     req["experiments"][1]["attitude"] = {"quaternion": [1.0, 0.1, 0.0, 0.0]}
     error = (await api.post("/v1/identifications", json=req)).json()["errors"][0]
     assert error["loc"] == ["body", "experiments", 1, "attitude", "quaternion"]
