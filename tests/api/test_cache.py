@@ -28,7 +28,8 @@ def api(own_api: httpx.AsyncClient) -> httpx.AsyncClient:
 
 
 def _fresh(seed_request: dict[str, Any], latitude_deg: float = 47.23) -> dict[str, Any]:
-    """The seed request on a short grid (at another latitude where a test needs two keys)."""
+    """The seed request on a short grid (at another latitude where a test needs two requests,
+    hence two cache entries, of the same size)."""
     request = copy.deepcopy(seed_request)
     request["site"]["latitude_deg"] = latitude_deg
     request["output"] = {"t_end_s": 100.0, "step_s": 10.0}
@@ -226,8 +227,8 @@ async def test_tiered_put_says_whether_any_layer_stored() -> None:
 async def test_a_result_too_large_to_cache_is_served_uncached_and_evicts_nothing(
     seed_request: dict[str, Any],
 ) -> None:
-    small = [_fresh(seed_request, lat) for lat in (31.5, 32.5)]
-    big = _fresh(seed_request, 33.5)
+    small = [_fresh(seed_request), _fresh(seed_request, 32.5)]  # two entries of one size
+    big = _fresh(seed_request)
     big["output"] = {"t_end_s": 1000.0, "step_s": 0.5}
     async with serving(create_app(Settings(compute_processes=0))) as scratch:
         sizes = [len((await _post(scratch, r)).content) for r in (*small, big)]
@@ -265,7 +266,7 @@ async def test_a_repeated_body_is_answered_without_parsing_and_recomputed_once_e
         return real_prepare(body, limits)
 
     monkeypatch.setattr(tasks, "prepare", counting_prepare)
-    request = _fresh(seed_request, 34.5)
+    request = _fresh(seed_request)
     body = json.dumps(request).encode()
     headers = {"content-type": "application/json"}
     app = create_app(Settings(compute_processes=0))

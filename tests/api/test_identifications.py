@@ -70,8 +70,9 @@ def twelve() -> dict[str, Any]:
 
 
 async def test_identification_in_request_units_cached_by_id(
-    api: httpx.AsyncClient, twelve: dict[str, Any]
+    own_api: httpx.AsyncClient, twelve: dict[str, Any]
 ) -> None:
+    api = own_api  # an empty cache: the first answer is a miss whatever ran before
     first = await api.post("/v1/identifications", json=twelve)
     assert first.status_code == 200, first.text
     doc = first.json()

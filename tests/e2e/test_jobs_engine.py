@@ -199,7 +199,9 @@ def test_a_sweep_survives_a_worker_killed_mid_sweep(lab: Lab) -> None:
         assert doc["progress"] < 0.7, "the sweep ran too fast to kill a worker in the middle"
         victim = lab.workers.pop(0)
         _kill(victim)  # SIGKILL to the worker and its pool process: its chunk is never acked
-        doc = _wait(a, job_id, limit_s=60)
+        # One worker left does the rest, and the killed chunk once its visibility timeout ends:
+        # about 20 s here, more on a loaded 2-core machine (the test's own limit is 150 s).
+        doc = _wait(a, job_id, limit_s=110)
         assert doc["status"] == "succeeded", doc
         _check_grid(a.get(doc["result_url"]).json(), base, yaws)
     lab.workers.append(_start_worker(lab.redis.url))
