@@ -329,7 +329,7 @@ def test_an_identifications_covariance_is_taken_into_the_bases_units() -> None:
     standard error scales by (deg/h in rad/s) / g^order."""
     import math
 
-    from app.jobs.sweep import _in_base_units
+    from app.jobs.sweep_plan import _in_base_units
 
     parameters = [{"powers": [0, 0, 0], "axis": "x"}, {"powers": [1, 0, 0], "axis": "y"}]
     covariance = [[4.0, 1.0], [1.0, 9.0]]
