@@ -46,7 +46,7 @@ def _optional(x: float | None) -> float | None:
     return None if x is None else float(x)
 
 
-def _interval(iv: core.Interval) -> Interval:
+def _interval(iv: core.AnalyticInterval) -> Interval:
     elliptic = None
     if iv.elliptic is not None:
         r, h, p = iv.elliptic
@@ -66,7 +66,7 @@ def _interval(iv: core.Interval) -> Interval:
     )
 
 
-def _comparison(cmp: core.Comparison) -> Comparison:
+def _comparison(cmp: core.MethodComparison) -> Comparison:
     return Comparison.model_construct(
         method=cmp.method,  # type: ignore[arg-type]
         max_projection_deviation=float(cmp.max_projection_deviation),
@@ -89,7 +89,7 @@ def _fields(model: Any) -> Any:
     raise TypeError(type(model).__name__)
 
 
-def _all_finite(solution: core.DriftSolution, comparison: core.Comparison | None) -> bool:
+def _all_finite(solution: core.DriftSolution, comparison: core.MethodComparison | None) -> bool:
     arrays = (
         solution.nu_rad_s,
         solution.omega_platform_rad_s,
@@ -108,7 +108,7 @@ def _all_finite(solution: core.DriftSolution, comparison: core.Comparison | None
 def encode_prediction(
     request: CoreRequest,
     solution: core.DriftSolution,
-    comparison: core.Comparison | None = None,
+    comparison: core.MethodComparison | None = None,
 ) -> bytes:
     """The ``Prediction`` document of ``request`` as JSON bytes.
 

@@ -187,7 +187,7 @@ def _drift(req: PredictionRequest) -> core.DriftPolynomial:
     return core.DriftPolynomial(powers=powers_arr[idx], coefficients=coefficients[idx])
 
 
-def _history(req: PredictionRequest, t_out: FloatArray) -> core.AccelerationHistory | None:
+def _history(req: PredictionRequest, t_out: FloatArray) -> core.SpecificForceHistory | None:
     return history_to_core(req.acceleration, float(t_out[-1]), ("body", "acceleration"))
 
 
@@ -195,7 +195,7 @@ def history_to_core(
     acc: AccelerationHistory | StoredAccelerationHistory | None,
     t_end_s: float,
     loc: tuple[str | int, ...],
-) -> core.AccelerationHistory | None:
+) -> core.SpecificForceHistory | None:
     """An acceleration history in SI, checked: three components as long as the times, times
     within the contract's range, then the core's preconditions (:func:`core.check_history`:
     strictly increasing, covering ``[0, t_end_s]``, specific force within bounds), reported at
@@ -225,7 +225,7 @@ def history_to_core(
         )
     f = np.column_stack([acc.a_n, acc.a_e, acc.a_d]).astype(np.float64)
     f *= M_S2_PER_ACCELERATION_UNIT[acc.unit]
-    history = core.AccelerationHistory(
+    history = core.SpecificForceHistory(
         t_s=t, specific_force_ned_m_s2=f, interpolation=acc.interpolation
     )
     with core_errors_at(history_locs(loc)):
@@ -235,7 +235,7 @@ def history_to_core(
 
 def _check_rotation(
     drift: core.DriftPolynomial,
-    history: core.AccelerationHistory | None,
+    history: core.SpecificForceHistory | None,
     gravity_m_s2: float | None,
     t_end_s: float,
     limit_rad: float,
@@ -285,7 +285,9 @@ def to_core_request(req: PredictionRequest, limits: Limits) -> CoreRequest:
     attitude_np = attitude_to_core(req.attitude, ("body", "attitude"), notes)
     drift = _drift(req)
     history = _history(req, t_out)
-    site = core.Site(latitude_rad=math.radians(req.site.latitude_deg), height_m=req.site.height_m)
+    site = core.GeodeticSite(
+        latitude_rad=math.radians(req.site.latitude_deg), height_m=req.site.height_m
+    )
     gravity: float | None = None
     if history is None:
         gravity = (

@@ -218,7 +218,7 @@ def parse_history_csv(
     t = np.ascontiguousarray(values[:, 0])
     a = np.ascontiguousarray(values[:, 1:])
     # The core owns the preconditions on samples (order, range); its index is a data row.
-    samples = core.AccelerationHistory(t, a * M_S2_PER_ACCELERATION_UNIT[unit], "linear")
+    samples = core.SpecificForceHistory(t, a * M_S2_PER_ACCELERATION_UNIT[unit], "linear")
     try:
         core.check_history(samples)
     except core.InputError as exc:

@@ -44,7 +44,7 @@ TRUE = np.array(
 )
 SIGMA = 4.85e-6  # 1 arcsec
 T = np.arange(1.0, 31.0) * 60.0
-SITE = core.Site(latitude_rad=math.radians(47.23))
+SITE = core.GeodeticSite(latitude_rad=math.radians(47.23))
 
 
 def truth() -> list[tuple[str, np.ndarray, np.ndarray]]:

@@ -59,7 +59,7 @@ def bench_model(**kw: Any) -> core.PlatformModel:
         ]
     )
     return core.PlatformModel(
-        site=core.Site(latitude_rad=float(np.radians(47.23))),
+        site=core.GeodeticSite(latitude_rad=float(np.radians(47.23))),
         attitude_np=core.dcm_from_ypr(*np.radians([30.0, 10.0, -5.0])),
         drift=core.DriftPolynomial(powers, coefficients),
         **kw,
@@ -67,7 +67,7 @@ def bench_model(**kw: Any) -> core.PlatformModel:
 
 
 def with_history(model: core.PlatformModel, t_h: np.ndarray, a: np.ndarray, kind: str) -> Any:
-    history = core.AccelerationHistory(t_h, a, kind)  # type: ignore[arg-type]
+    history = core.SpecificForceHistory(t_h, a, kind)  # type: ignore[arg-type]
     return core.PlatformModel(model.site, model.attitude_np, model.drift, history)
 
 

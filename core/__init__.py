@@ -14,7 +14,7 @@ Typical use from a bench script::
 
     import numpy as np, core
     model = core.PlatformModel(
-        site=core.Site(latitude_rad=np.radians(47.23)),
+        site=core.GeodeticSite(latitude_rad=np.radians(47.23)),
         attitude_np=core.dcm_from_ypr(np.radians(30), np.radians(10), np.radians(-5)),
         drift=core.DriftPolynomial(powers=np.array([[0, 0, 0]]),
                                    coefficients=np.array([[1e-6, -8e-7, 5e-7]])),
@@ -49,13 +49,13 @@ from core.model.frames import (
 )
 from core.model.history import MAX_SPECIFIC_FORCE_M_S2, check_history
 from core.types import (
-    AccelerationHistory,
-    Comparison,
+    AnalyticInterval,
     DriftPolynomial,
     DriftSolution,
-    Interval,
+    GeodeticSite,
+    MethodComparison,
     PlatformModel,
-    Site,
+    SpecificForceHistory,
 )
 
 __all__ = [
@@ -84,11 +84,11 @@ __all__ = [
     "rotvec_from_dcm",
     "predict",
     "compare",
-    "AccelerationHistory",
-    "Comparison",
+    "SpecificForceHistory",
+    "MethodComparison",
     "DriftPolynomial",
     "DriftSolution",
-    "Interval",
+    "AnalyticInterval",
     "PlatformModel",
-    "Site",
+    "GeodeticSite",
 ]

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from core.model.frames import dcm_from_ypr
-from core.types import DriftPolynomial, PlatformModel, Site
+from core.types import DriftPolynomial, GeodeticSite, PlatformModel
 
 __all__ = ["seed_scenario"]
 
@@ -30,7 +30,7 @@ def seed_scenario() -> PlatformModel:
         ]
     )
     return PlatformModel(
-        site=Site(latitude_rad=float(np.radians(47.23)), height_m=0.0),
+        site=GeodeticSite(latitude_rad=float(np.radians(47.23)), height_m=0.0),
         attitude_np=dcm_from_ypr(*np.radians([30.0, 10.0, -5.0])),
         drift=DriftPolynomial(powers=powers, coefficients=coefficients),
     )

@@ -28,13 +28,13 @@ __all__ = [
     "SolverName",
     "Branch",
     "EndReason",
-    "Site",
+    "GeodeticSite",
     "DriftPolynomial",
-    "AccelerationHistory",
+    "SpecificForceHistory",
     "PlatformModel",
-    "Interval",
+    "AnalyticInterval",
     "DriftSolution",
-    "Comparison",
+    "MethodComparison",
 ]
 
 Interpolation = Literal["linear", "cubic", "previous"]
@@ -43,15 +43,15 @@ Method = Literal["analytic", "numerical", "picard", "auto"]
 """The rows of :data:`core.METHODS`; ``auto`` is resolved first (:func:`core.resolve_method`)."""
 SolverName = Literal["analytic", "numerical", "picard"]
 Branch = Literal["ch", "sh", "sin", "rational", "exponential", "zero", "elliptic"]
-"""Closed form of ``nu`` on one analytic interval (see :class:`Interval`)."""
+"""Closed form of ``nu`` on one analytic interval (see :class:`AnalyticInterval`)."""
 EndReason = Literal["tolerance", "max_length", "discontinuity", "singularity", "end", "min_length"]
-"""Why an analytic interval ended (see :class:`Interval`)."""
+"""Why an analytic interval ended (see :class:`AnalyticInterval`)."""
 
 
 @dataclass(frozen=True)
-class Site:
-    """Where the platform stands (the core's, SI; the HTTP contract's namesake, in degrees, is
-    ``api_schemas.request.Site``).
+class GeodeticSite:
+    """Where the platform stands: geodetic latitude and ellipsoidal height (SI; the HTTP
+    contract's ``site``, in degrees, is ``api_schemas.request.Site``).
 
     Attributes
     ----------
@@ -84,10 +84,10 @@ class DriftPolynomial:
 
 
 @dataclass(frozen=True)
-class AccelerationHistory:
+class SpecificForceHistory:
     """Specific force at the site (what an accelerometer fixed there reads), in NED.
 
-    The core's, SI; the HTTP contract's namesake (units of the request, CSV or arrays) is
+    SI; the HTTP contract's ``acceleration`` (units of the request, CSV or arrays) is
     ``api_schemas.request.AccelerationHistory``, converted to this one by ``api_schemas``.
 
     Attributes
@@ -113,11 +113,11 @@ class PlatformModel:
 
     Attributes
     ----------
-    site : Site
+    site : GeodeticSite
     attitude_np : ndarray, shape (3, 3)
         Initial attitude ``C_np(0)``: platform coordinates to NED.
     drift : DriftPolynomial
-    history : AccelerationHistory or None
+    history : SpecificForceHistory or None
         ``None``: at rest, specific force ``(0, 0, -gravity)`` at all times.
     gravity_m_s2 : float or None
         Local gravity magnitude used for the static history; ``None``: WGS-84 normal gravity
@@ -126,16 +126,16 @@ class PlatformModel:
         Earth rotation rate, rad/s (WGS-84 7.292115e-5).
     """
 
-    site: Site
+    site: GeodeticSite
     attitude_np: FloatArray
     drift: DriftPolynomial
-    history: AccelerationHistory | None = None
+    history: SpecificForceHistory | None = None
     gravity_m_s2: float | None = None
     earth_rate_rad_s: float = EARTH_RATE_RAD_S
 
 
 @dataclass(frozen=True)
-class Interval:
+class AnalyticInterval:
     """One interval of the analytic approximation (frozen rotation axis).
 
     The core's, SI; its rendering in a response is ``api_schemas.response.Interval``.
@@ -181,8 +181,8 @@ class DriftSolution:
     drift_angle_rad : ndarray, shape (n, 3), rad
         Rotation vector of ``E(t) = C_ip(0)^T C_ip(t)``, in initial platform axes (which, for the
         rotation vector, are also its axes at ``t``).
-    intervals : tuple of Interval
-        Interval table of the analytic method; empty for ``numerical``.
+    intervals : tuple of AnalyticInterval
+        The analytic method's intervals; empty for the other methods.
     gravity_m_s2 : float
         Gravity magnitude actually used for the static history.
     """
@@ -194,13 +194,13 @@ class DriftSolution:
     omega_inertial_rad_s: FloatArray
     rotation_angle_rad: FloatArray
     drift_angle_rad: FloatArray
-    intervals: tuple[Interval, ...] = ()
+    intervals: tuple[AnalyticInterval, ...] = ()
     gravity_m_s2: float = float("nan")
     stats: dict[str, float] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
-class Comparison:
+class MethodComparison:
     """One method against the numerical reference on one grid.
 
     The core's, with both solutions; its rendering in a response is

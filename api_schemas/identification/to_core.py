@@ -122,8 +122,10 @@ def _terms(
     return tuple(out), np.asarray(units, dtype=np.float64), tuple(fixed)
 
 
-def _site_and_gravity(req: _Common) -> tuple[core.Site, float]:
-    site = core.Site(latitude_rad=math.radians(req.site.latitude_deg), height_m=req.site.height_m)
+def _site_and_gravity(req: _Common) -> tuple[core.GeodeticSite, float]:
+    site = core.GeodeticSite(
+        latitude_rad=math.radians(req.site.latitude_deg), height_m=req.site.height_m
+    )
     g = (
         req.gravity_m_s2
         if req.gravity_m_s2 is not None

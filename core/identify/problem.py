@@ -8,7 +8,7 @@ from typing import Literal
 import numpy as np
 
 from core.arrays import BoolArray, FloatArray
-from core.types import AccelerationHistory, Site
+from core.types import GeodeticSite, SpecificForceHistory
 
 Robust = Literal["huber", "3sigma"]
 
@@ -45,7 +45,7 @@ class BenchExperiment:
     t_s: FloatArray
     sigma_rad: FloatArray
     drift_angle_rad: FloatArray | None = None
-    history: AccelerationHistory | None = None
+    history: SpecificForceHistory | None = None
     read: BoolArray | None = None
     """(n, 3) which readings exist (default: the finite ``drift_angle_rad``, or all)."""
 
@@ -59,7 +59,7 @@ class BenchExperiment:
 
 @dataclass(frozen=True)
 class IdentificationProblem:
-    site: Site
+    site: GeodeticSite
     terms: tuple[IdentificationTerm, ...]
     experiments: tuple[BenchExperiment, ...]
     gravity_m_s2: float | None = None

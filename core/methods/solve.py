@@ -19,9 +19,9 @@ from core.methods.reference import solve_reference
 from core.model.compiled import CompiledModel, compile_model
 from core.model.history import check_history
 from core.types import (
-    Comparison,
     DriftSolution,
     Method,
+    MethodComparison,
     PlatformModel,
     Representation,
     SolverName,
@@ -293,12 +293,12 @@ def compare(
     check_step_s: float | None = None,
     max_interval_s: float | None = None,
     rtol: float = 1e-12,
-) -> Comparison:
+) -> MethodComparison:
     """Run ``method`` (``auto`` resolved) and the numerical reference on one grid; compare them.
 
     Each runs twice: once timed (``time.perf_counter``), once under ``tracemalloc`` for its
     peak memory (tracing slows the code, so the two are not measured in the same run).
-    Deviations are defined in :class:`core.types.Comparison`.
+    Deviations are defined in :class:`core.types.MethodComparison`.
     """
     options = _Options(tolerance, representation, check_step_s, max_interval_s, rtol)
     solver, problem, t = _set_up(model, t_s, method, options)
@@ -310,7 +310,7 @@ def compare(
     def dev(a: FloatArray, b: FloatArray) -> float:
         return float(np.max(np.abs(a - b)) / scale)
 
-    return Comparison(
+    return MethodComparison(
         method=solver,
         solution=solution,
         reference=reference,

@@ -19,7 +19,7 @@ from core.model.earth import earth_rate_ned, normal_gravity
 from core.model.frames import cross, skew
 from core.model.history import History, compile_history, static_history
 from core.model.polynomial import CompiledPolynomial, compile_polynomial, compose_jet
-from core.types import DriftSolution, Interval, PlatformModel
+from core.types import AnalyticInterval, DriftSolution, PlatformModel
 
 __all__ = ["CompiledModel", "compile_model", "rotate_by_transpose", "chunks", "OutputSeries"]
 
@@ -50,7 +50,7 @@ class OutputSeries:
         t_s: FloatArray,
         problem: CompiledModel,
         stats: dict[str, float],
-        intervals: tuple[Interval, ...] = (),
+        intervals: tuple[AnalyticInterval, ...] = (),
     ) -> DriftSolution:
         return DriftSolution(
             method=method,

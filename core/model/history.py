@@ -10,7 +10,7 @@ from scipy.interpolate import CubicSpline
 
 from core.arrays import FloatArray
 from core.errors import InputError, require_increasing
-from core.types import AccelerationHistory
+from core.types import SpecificForceHistory
 
 __all__ = [
     "History",
@@ -125,7 +125,7 @@ def static_history(gravity_m_s2: float) -> History:
     return History("static", np.empty(0), np.array([[0.0, 0.0, -gravity_m_s2]]))
 
 
-def check_history(history: AccelerationHistory, t_end_s: float | None = None) -> None:
+def check_history(history: SpecificForceHistory, t_end_s: float | None = None) -> None:
     """The preconditions on a history that need no interpolant, in O(n).
 
     At least two finite samples, of shape (n, 3); strictly increasing times; every component
@@ -170,7 +170,7 @@ def check_history(history: AccelerationHistory, t_end_s: float | None = None) ->
         )
 
 
-def compile_history(history: AccelerationHistory) -> History:
+def compile_history(history: SpecificForceHistory) -> History:
     """Validate samples (:func:`check_history`) and build the interpolant."""
     check_history(history)
     t = np.asarray(history.t_s, dtype=float)

@@ -28,7 +28,7 @@ def xyz(d: dict[str, list[float]]) -> np.ndarray:
 
 def bias_model(bias: tuple[float, float, float], **kw: Any) -> core.PlatformModel:
     return core.PlatformModel(
-        site=core.Site(latitude_rad=np.radians(kw.pop("latitude_deg", 47.23))),
+        site=core.GeodeticSite(latitude_rad=np.radians(kw.pop("latitude_deg", 47.23))),
         attitude_np=kw.pop("attitude_np", core.dcm_from_ypr(0.3, 0.2, -0.1)),
         drift=core.DriftPolynomial(np.array([[0, 0, 0]]), np.array([bias])),
         **kw,

@@ -100,9 +100,11 @@ def _models_degenerate() -> dict[str, core.PlatformModel]:
     zero = core.DriftPolynomial(np.array([[0, 0, 0]]), np.zeros((1, 3)))
     return {
         "zero drift": core.PlatformModel(base.site, base.attitude_np, zero),
-        "pole": core.PlatformModel(core.Site(np.pi / 2), base.attitude_np, base.drift),
-        "south pole": core.PlatformModel(core.Site(-np.pi / 2), base.attitude_np, base.drift),
-        "equator": core.PlatformModel(core.Site(0.0), base.attitude_np, base.drift),
+        "pole": core.PlatformModel(core.GeodeticSite(np.pi / 2), base.attitude_np, base.drift),
+        "south pole": core.PlatformModel(
+            core.GeodeticSite(-np.pi / 2), base.attitude_np, base.drift
+        ),
+        "equator": core.PlatformModel(core.GeodeticSite(0.0), base.attitude_np, base.drift),
         "axis aligned": core.PlatformModel(base.site, np.eye(3), base.drift),
         "no earth rate": core.PlatformModel(
             base.site, base.attitude_np, base.drift, earth_rate_rad_s=0.0
@@ -131,7 +133,7 @@ def test_step_history_ends_intervals_at_its_jumps() -> None:
     a = np.array([[0, 0, -g], [2.0, 0, -g], [0, -1.0, -g], [0, -1.0, -g]])
     base = seed_scenario()
     model = core.PlatformModel(
-        base.site, base.attitude_np, base.drift, core.AccelerationHistory(t_h, a, "previous")
+        base.site, base.attitude_np, base.drift, core.SpecificForceHistory(t_h, a, "previous")
     )
     t = np.linspace(0.0, 1e3, 1001)
     cmp = core.compare(model, t)
@@ -155,7 +157,7 @@ def test_moving_histories_stay_within_tolerance(kind: str) -> None:
         base.site,
         base.attitude_np,
         base.drift,
-        core.AccelerationHistory(t_h, a, kind),  # type: ignore[arg-type]
+        core.SpecificForceHistory(t_h, a, kind),  # type: ignore[arg-type]
     )
     cmp = core.compare(model, np.linspace(0.0, 1e3, 1001), tolerance=1e-2)
     # Each interval ends where the true rate leaves the cone of half-angle 1e-2: the projections
@@ -180,7 +182,7 @@ def test_local_law_matches_the_true_rate_to_second_order() -> None:
 def test_drift_that_starts_at_zero_is_followed() -> None:
     """X points North, so fX = 0 at t = 0 and the fX-only drift starts from nu0 = 0."""
     model = core.PlatformModel(
-        core.Site(np.radians(47.23)),
+        core.GeodeticSite(np.radians(47.23)),
         np.eye(3),
         core.DriftPolynomial(np.array([[1, 0, 0]]), np.array([[1e-7, 2e-7, -1e-7]])),
     )
@@ -222,7 +224,7 @@ def test_step_history_intervals_end_at_the_jumps_without_slivers() -> None:
     a = np.array([[0, 0, -g], [2.0, 0, -g], [0, -1.0, -g], [0, -1.0, -g]])
     base = seed_scenario()
     model = core.PlatformModel(
-        base.site, base.attitude_np, base.drift, core.AccelerationHistory(t_h, a, "previous")
+        base.site, base.attitude_np, base.drift, core.SpecificForceHistory(t_h, a, "previous")
     )
     sol = core.predict(model, np.linspace(0.0, 1e3, 1001))
     for jump in (300.0, 650.0):
@@ -238,7 +240,7 @@ def test_a_jump_at_the_horizon_is_honoured_by_both_methods() -> None:
     a = np.array([[0, 0, -g], [1.0, 0, -g], [0.0, 3.0, -g]])  # the last sample differs
     base = seed_scenario()
     model = core.PlatformModel(
-        base.site, base.attitude_np, base.drift, core.AccelerationHistory(t_h, a, "previous")
+        base.site, base.attitude_np, base.drift, core.SpecificForceHistory(t_h, a, "previous")
     )
     cmp = core.compare(model, np.linspace(0.0, 1e3, 101))
     assert cmp.max_projection_deviation <= 1e-2
@@ -248,7 +250,7 @@ def test_a_jump_at_the_horizon_is_honoured_by_both_methods() -> None:
 def test_tiny_bias_near_a_blow_up_is_followed() -> None:
     """omega_X = 1e-15 + 1e-9 fY^2 starts in the sin branch a few seconds from its pole."""
     model = core.PlatformModel(
-        core.Site(np.radians(47.23)),
+        core.GeodeticSite(np.radians(47.23)),
         np.eye(3),
         core.DriftPolynomial(
             np.array([[0, 0, 0], [0, 2, 0]]), np.array([[1e-15, 0, 0], [1e-9, 0, 0]])
@@ -316,21 +318,21 @@ def test_eq7_representation_meets_the_tolerance(representation: str) -> None:
 # --- the lean method (issue 8 item 3) -----------------------------------------------------
 
 
-def _strong_drift_model(history: core.AccelerationHistory | None) -> core.PlatformModel:
+def _strong_drift_model(history: core.SpecificForceHistory | None) -> core.PlatformModel:
     """Drift 1e4 times the seed's, so that the platform's own turn matters in the jets."""
     base = seed_scenario()
     drift = core.DriftPolynomial(base.drift.powers, base.drift.coefficients * 1e4)
     return core.PlatformModel(base.site, base.attitude_np, drift, history)
 
 
-def _histories() -> dict[str, core.AccelerationHistory | None]:
+def _histories() -> dict[str, core.SpecificForceHistory | None]:
     g = core.normal_gravity(np.radians(47.23))
     t_h = np.linspace(0.0, 100.0, 11)
     a = np.stack([0.5 * g * np.sin(t_h / 9), 0.2 * g * np.cos(t_h / 6), -g + np.sin(t_h / 3)], 1)
     return {
         "static": None,
-        "linear": core.AccelerationHistory(t_h, a, "linear"),
-        "cubic": core.AccelerationHistory(t_h, a, "cubic"),
+        "linear": core.SpecificForceHistory(t_h, a, "linear"),
+        "cubic": core.SpecificForceHistory(t_h, a, "cubic"),
     }
 
 
@@ -488,7 +490,7 @@ def test_linear_history_kinks_are_checked() -> None:
     a = np.array([[0, 0, -g], [0, 0, -g], [3.0, 0, -g], [3.0, 0, -g]])
     base = seed_scenario()
     model = core.PlatformModel(
-        base.site, base.attitude_np, base.drift, core.AccelerationHistory(t_h, a, "linear")
+        base.site, base.attitude_np, base.drift, core.SpecificForceHistory(t_h, a, "linear")
     )
     t = np.linspace(0.0, 1e3, 1001)
     sol = core.predict(model, t)

@@ -209,7 +209,7 @@ def _history_model(
     a = np.column_stack([a_n, np.zeros(len(t)), np.full(len(t), -g)])
     return replace(
         seed_scenario(),
-        history=core.AccelerationHistory(np.array(t), a, kind),
+        history=core.SpecificForceHistory(np.array(t), a, kind),
     )
 
 
@@ -276,7 +276,7 @@ def test_cubic_extrema_match_dense_sampling() -> None:
 def test_cubic_spline_with_a_blown_up_coefficient_is_refused() -> None:
     with pytest.raises(core.InputError):
         compile_history(
-            core.AccelerationHistory(
+            core.SpecificForceHistory(
                 np.array([0.0, 1.0, 1.0 + 2e-6, 3.0]),
                 np.array([[0, 0, -9.8], [0, 0, -9.8], [1e4, 0, -9.8], [-1e4, 0, -9.8]]),
                 "cubic",

@@ -7,14 +7,14 @@ import pytest
 
 from core.errors import InputError
 from core.model.history import compile_history
-from core.types import AccelerationHistory
+from core.types import SpecificForceHistory
 
 T = np.array([0.0, 10.0, 20.0, 30.0])
 A = np.array([[0.0, 0.0, -9.8], [1.0, 0.0, -9.8], [1.0, 2.0, -9.0], [0.0, 0.0, -9.8]])
 
 
 def test_linear_values_slopes_and_kinks() -> None:
-    h = compile_history(AccelerationHistory(T, A, "linear"))
+    h = compile_history(SpecificForceHistory(T, A, "linear"))
     np.testing.assert_allclose(h(np.array([5.0, 15.0])), [[0.5, 0, -9.8], [1.0, 1.0, -9.4]])
     # At a knot the derivative is the one of the segment that starts there.
     np.testing.assert_allclose(h.taylor(10.0, 1), [[1.0, 0, -9.8], [0.0, 0.2, 0.08]])
@@ -23,7 +23,7 @@ def test_linear_values_slopes_and_kinks() -> None:
 
 
 def test_previous_holds_and_jumps() -> None:
-    h = compile_history(AccelerationHistory(T, A, "previous"))
+    h = compile_history(SpecificForceHistory(T, A, "previous"))
     np.testing.assert_allclose(h(np.array([9.999, 10.0, 25.0])), A[[0, 1, 2]])
     np.testing.assert_allclose(h.taylor(10.0, 2), [A[1], [0, 0, 0], [0, 0, 0]])
     # The last sample differs from the one before: a jump at the end of the span too.
@@ -33,7 +33,7 @@ def test_previous_holds_and_jumps() -> None:
 def test_cubic_taylor_is_the_spline() -> None:
     t = np.linspace(0.0, 50.0, 11)
     a = np.stack([np.sin(t / 7), np.cos(t / 5), -9.8 + 0.01 * t], axis=1)
-    h = compile_history(AccelerationHistory(t, a, "cubic"))
+    h = compile_history(SpecificForceHistory(t, a, "cubic"))
     assert h.spline is not None
     t0 = 12.5
     coef = h.taylor(t0, 3)
@@ -56,5 +56,5 @@ def test_cubic_taylor_is_the_spline() -> None:
 )
 def test_bad_histories_name_the_parameter(t: np.ndarray, a: np.ndarray, parameter: str) -> None:
     with pytest.raises(InputError) as err:
-        compile_history(AccelerationHistory(t, a, "linear"))
+        compile_history(SpecificForceHistory(t, a, "linear"))
     assert err.value.parameter == parameter

@@ -21,7 +21,7 @@ from core import identify as ci
 
 DEG_H = math.pi / 180.0 / 3600.0
 G0 = core.STANDARD_GRAVITY_M_S2
-SITE = core.Site(latitude_rad=math.radians(47.23))
+SITE = core.GeodeticSite(latitude_rad=math.radians(47.23))
 SIGMA = 5e-6  # rad, about 1 arcsec
 T_READ = np.arange(1.0, 31.0) * 60.0  # 30 min, one reading a minute
 
@@ -48,7 +48,7 @@ def units_of(powers: tuple[tuple[int, int, int], ...]) -> np.ndarray:
     return np.repeat([DEG_H / G0 ** sum(p) for p in powers], 3)
 
 
-def rate_table(duration_s: float = 300.0) -> core.AccelerationHistory:
+def rate_table(duration_s: float = 300.0) -> core.SpecificForceHistory:
     """2 g rate table: sqrt(3) g horizontal, turning at 6 rpm, plus 1 g up; 1 s linear samples."""
     t = np.arange(0.0, duration_s + 0.5, 1.0)
     w = 2.0 * math.pi * 0.1
@@ -56,17 +56,17 @@ def rate_table(duration_s: float = 300.0) -> core.AccelerationHistory:
     f = np.column_stack(
         [math.sqrt(3) * g * np.cos(w * t), math.sqrt(3) * g * np.sin(w * t), -g + 0.0 * t]
     )
-    return core.AccelerationHistory(t_s=t, specific_force_ned_m_s2=f, interpolation="linear")
+    return core.SpecificForceHistory(t_s=t, specific_force_ned_m_s2=f, interpolation="linear")
 
 
 @lru_cache(maxsize=8)
 def truth(
     powers: tuple[tuple[int, int, int], ...], table: bool = False
-) -> list[tuple[str, np.ndarray, np.ndarray, np.ndarray, core.AccelerationHistory | None]]:
+) -> list[tuple[str, np.ndarray, np.ndarray, np.ndarray, core.SpecificForceHistory | None]]:
     """(name, C_np, t, noise-free drift angles, history) of the twelve positions (+ rate table)."""
     coefs = si(powers, TRUE5 if powers == LINEAR5 else TRUE4)
     drift = core.DriftPolynomial(powers=np.array(powers), coefficients=coefs)
-    runs: list[tuple[str, np.ndarray, np.ndarray, core.AccelerationHistory | None]] = [
+    runs: list[tuple[str, np.ndarray, np.ndarray, core.SpecificForceHistory | None]] = [
         (name, c, T_READ, None) for name, c in ci.position_set("twelve")
     ]
     if table:

@@ -23,7 +23,7 @@ def _rate_table(seconds: float = 600.0, samples: int = 601) -> core.PlatformMode
         site=base.site,
         attitude_np=base.attitude_np,
         drift=base.drift,
-        history=core.AccelerationHistory(t, force, "linear"),
+        history=core.SpecificForceHistory(t, force, "linear"),
     )
 
 
@@ -133,10 +133,10 @@ def test_compare_of_a_large_drift_reports_the_rotation_between_attitudes() -> No
     t_h = np.array([0.0, 500.0, 1000.0, 2000.0])
     force = np.array([[0.0, 0.0, -9.8], [3.0, 0.0, -9.8], [0.0, 3.0, -9.8], [0.0, 3.0, -9.8]])
     model = core.PlatformModel(
-        site=core.Site(latitude_rad=0.8),
+        site=core.GeodeticSite(latitude_rad=0.8),
         attitude_np=np.eye(3),
         drift=base,
-        history=core.AccelerationHistory(t_h, force, "previous"),
+        history=core.SpecificForceHistory(t_h, force, "previous"),
     )
     t = np.linspace(0.0, 2000.0, 201)
     cmp = core.compare(model, t, "analytic", tolerance=1e-2)

@@ -79,7 +79,7 @@ def check_against_reference(
 def with_history(t_h: np.ndarray, a: np.ndarray, kind: str, **kw: Any) -> core.PlatformModel:
     base = seed_scenario()
     drift = kw.pop("drift", base.drift)
-    history = core.AccelerationHistory(t_h, a, kind)  # type: ignore[arg-type]
+    history = core.SpecificForceHistory(t_h, a, kind)  # type: ignore[arg-type]
     return core.PlatformModel(base.site, base.attitude_np, drift, history, **kw)
 
 
@@ -106,9 +106,11 @@ def _degenerate() -> dict[str, core.PlatformModel]:
     zero = core.DriftPolynomial(np.array([[0, 0, 0]]), np.zeros((1, 3)))
     return {
         "zero drift": core.PlatformModel(base.site, base.attitude_np, zero),
-        "pole": core.PlatformModel(core.Site(np.pi / 2), base.attitude_np, base.drift),
-        "south pole": core.PlatformModel(core.Site(-np.pi / 2), base.attitude_np, base.drift),
-        "equator": core.PlatformModel(core.Site(0.0), base.attitude_np, base.drift),
+        "pole": core.PlatformModel(core.GeodeticSite(np.pi / 2), base.attitude_np, base.drift),
+        "south pole": core.PlatformModel(
+            core.GeodeticSite(-np.pi / 2), base.attitude_np, base.drift
+        ),
+        "equator": core.PlatformModel(core.GeodeticSite(0.0), base.attitude_np, base.drift),
         "axis aligned": core.PlatformModel(base.site, np.eye(3), base.drift),
         "no earth rate": core.PlatformModel(
             base.site, base.attitude_np, base.drift, earth_rate_rad_s=0.0

@@ -16,7 +16,7 @@ from core.examples import seed_scenario
 def _with_history(t: list[float], peak: float = 9.8) -> core.PlatformModel:
     force = np.tile([0.0, 0.0, -9.8], (len(t), 1))
     force[-1, 0] = peak
-    history = core.AccelerationHistory(np.array(t), force, "linear")
+    history = core.SpecificForceHistory(np.array(t), force, "linear")
     return dataclasses.replace(seed_scenario(), history=history, gravity_m_s2=None)
 
 

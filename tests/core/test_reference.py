@@ -54,7 +54,7 @@ def test_pole_with_z_on_the_earth_axis_drifts_constantly() -> None:
     is a constant drift and a linearly growing angle about Z.
     """
     model = core.PlatformModel(
-        site=core.Site(latitude_rad=np.pi / 2),
+        site=core.GeodeticSite(latitude_rad=np.pi / 2),
         attitude_np=core.dcm_from_ypr(0.7, 0.0, 0.0),
         drift=core.DriftPolynomial(
             np.array([[0, 0, 1], [0, 0, 2], [1, 0, 0], [0, 1, 1]]),

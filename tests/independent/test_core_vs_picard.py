@@ -93,12 +93,12 @@ def test_core_numerical_matches_picard(sc: Scenario) -> None:
     hist = _history(sc.history, g, sc.t_end_s) if sc.history else None
 
     model = core.PlatformModel(
-        site=core.Site(latitude_rad=lat, height_m=sc.height_m),
+        site=core.GeodeticSite(latitude_rad=lat, height_m=sc.height_m),
         attitude_np=c_np0,
         drift=core.DriftPolynomial(powers=powers, coefficients=coefs),
         history=None
         if hist is None
-        else core.AccelerationHistory(
+        else core.SpecificForceHistory(
             t_s=hist[0], specific_force_ned_m_s2=hist[1], interpolation=hist[2]
         ),
     )

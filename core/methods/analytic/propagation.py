@@ -50,7 +50,7 @@ from core.methods.analytic.local_law import _Law, _law_and_axis, _Model
 from core.methods.analytic.sampling import _parts_or, _sample
 from core.model.compiled import CompiledModel
 from core.model.frames import quat_dcm_plain
-from core.types import Branch, DriftSolution, EndReason, Interval, Representation
+from core.types import AnalyticInterval, Branch, DriftSolution, EndReason, Representation
 
 __all__ = ["solve_analytic", "MAX_INTERVALS", "MAX_CHECKS_EVALUATED"]
 
@@ -124,7 +124,7 @@ def solve_analytic(
     budget = _Budget()
     shared = _Model(problem)
 
-    intervals: list[Interval] = []
+    intervals: list[AnalyticInterval] = []
     laws: list[_Law] = []
     quats: list[tuple[float, float, float, float]] = []
     angles0: list[float] = []
@@ -212,7 +212,7 @@ def solve_analytic(
                 t_k, law.liouville.nu0, law.liouville.half_log_slope, law.liouville.c0
             )
         intervals.append(
-            Interval(
+            AnalyticInterval(
                 t_start_s=t_k,
                 t_end_s=t_end,
                 branch=branch,

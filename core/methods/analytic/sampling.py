@@ -18,7 +18,7 @@ from core.model.frames import (
     quat_mul,
     quat_rotvec_in_place,
 )
-from core.types import DriftSolution, Interval
+from core.types import AnalyticInterval, DriftSolution
 
 
 def _parts_or(problem: CompiledModel, parts: FloatArray | None, e: tuple[float, ...]) -> FloatArray:
@@ -66,7 +66,7 @@ def _transpose(m: tuple[float, ...]) -> tuple[float, ...]:
 def _sample(
     problem: CompiledModel,
     t_s: FloatArray,
-    intervals: list[Interval],
+    intervals: list[AnalyticInterval],
     laws: list[_Law],
     quats: list[tuple[float, float, float, float]],
     angles0: list[float],
@@ -184,7 +184,7 @@ def _sample_across(
     out: OutputSeries,
     t_s: FloatArray,
     start: FloatArray,
-    intervals: list[Interval],
+    intervals: list[AnalyticInterval],
     laws: list[_Law],
     quats: list[tuple[float, float, float, float]],
     angles0: list[float],
