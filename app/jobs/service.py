@@ -32,7 +32,8 @@ from app.compute import tasks
 from app.jobs import work
 from app.jobs.engine import CHUNK_TASK, QUEUE, SINGLE_TASK, make_celery, task_id
 from app.jobs.store import JobStore, MemoryJobStore, RedisJobStore
-from app.jobs.sweep_plan import SweepPlan, build_plan, chunk_bounds, compute_chunk, plan_from_json
+from app.jobs.sweep import chunk_bounds, compute_chunk
+from app.jobs.sweep_plan import SweepPlan, build_plan, plan_from_json
 from app.metrics import JOB_DURATION, JOB_QUEUE_DEPTH, JOBS_BY_STATUS
 from app.predictions import PredictionService
 from app.settings import Settings

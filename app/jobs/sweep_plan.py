@@ -1,22 +1,16 @@
-"""Sweeps as plain data and pure functions: validation, case expansion, one chunk, the result.
+"""What a sweep request means, as plain data and pure functions: validation, the plan, its cases.
 
 A ``SweepPlan`` is the validated sweep (picklable, JSON-serializable through ``to_json``); case
 ``i`` is a function of the plan and ``i`` alone (the Cartesian index decoded, the ``i``-th merge
 patch, or the Monte Carlo sample drawn from ``(seed, i)``), so chunks can run anywhere in any
-order and are re-run after a worker's death with the same numbers. Each case is computed exactly
-as ``POST /v1/predictions`` would compute the merged request (parse, ``to_core_request``,
-``core.predict`` on the case's own output grid), and its values are read at the report times:
-the results equal those of the same cases sent one by one.
-
-The core has no batched form of ``predict`` (one model per call), so a chunk is a loop over its
-cases; what chunking saves is the per-task transport and bookkeeping, not numerics.
+order and are re-run after a worker's death with the same numbers. Running the cases and
+assembling the result is ``app.jobs.sweep``.
 """
 
 from __future__ import annotations
 
 import copy
 import math
-import time
 from collections.abc import Callable, Iterator
 from dataclasses import asdict, dataclass, field
 from typing import Any
@@ -25,7 +19,6 @@ import numpy as np
 import orjson
 from pydantic import ValidationError
 
-import core
 from api_schemas import FieldError, InvalidRequest, Limits
 from api_schemas.jobs import SweepRequest
 from api_schemas.request import parse_prediction_request
@@ -37,15 +30,16 @@ __all__ = [
     "SweepPlan",
     "build_plan",
     "case_request",
-    "compute_chunk",
-    "assemble",
-    "sweep_csv",
     "set_path",
     "merge_patch",
     "plan_from_json",
+    "core_of",
+    "relocated",
+    "report_indices",
+    "AXES",
 ]
 
-_AXES = ("x", "y", "z")
+AXES = ("x", "y", "z")
 Loc = tuple[str | int, ...]
 _ROOT: Loc = ("body", "request")
 
@@ -137,18 +131,18 @@ def _leaves(tree: Any, prefix: str = "") -> Iterator[tuple[str, Any]]:
 # -- validation -------------------------------------------------------------------------------
 
 
-def _core_of(request: dict[str, Any], limits: Limits) -> CoreRequest:
+def core_of(request: dict[str, Any], limits: Limits) -> CoreRequest:
     with contract_errors():
         return to_core_request(parse_prediction_request(orjson.dumps(request), limits), limits)
 
 
-def _relocated(exc: InvalidRequest, loc: Loc, inner: bool = True) -> InvalidRequest:
+def relocated(exc: InvalidRequest, loc: Loc, inner: bool = True) -> InvalidRequest:
     """``exc``'s errors moved from the body root to ``loc`` (``inner``: keeping their path)."""
     errors = [FieldError((*loc, *(e.loc[1:] if inner else ())), e.msg, e.type) for e in exc.errors]
     return InvalidRequest(errors, exc.total)
 
 
-def _report_indices(request: CoreRequest, report_times_s: list[float] | None) -> list[int]:
+def report_indices(request: CoreRequest, report_times_s: list[float] | None) -> list[int]:
     t = np.asarray(request.t_s, dtype=np.float64)
     if report_times_s is None:
         return [len(t) - 1]
@@ -200,13 +194,13 @@ def _parameter_slots(
     for n, ref in enumerate(parameters):
         powers, axis = ref.get("powers"), ref.get("axis")
         matches = [k for k, term in enumerate(terms) if term.get("powers") == powers]
-        if not matches or axis not in _AXES or set(ref) - {"powers", "axis"}:
+        if not matches or axis not in AXES or set(ref) - {"powers", "axis"}:
             raise InvalidRequest.at(
                 (*loc, "parameters", n),
                 "each parameter is {powers, axis} of a term of the base request's drift",
                 "unknown_parameter",
             )
-        slots.append((matches[0], _AXES.index(axis)))
+        slots.append((matches[0], AXES.index(axis)))
     if len(set(slots)) != len(slots):
         raise InvalidRequest.at((*loc, "parameters"), "a parameter is given twice", "duplicate")
     return slots
@@ -246,12 +240,12 @@ def build_plan(
         sweep = SweepRequest.model_validate(raw)
     except ValidationError as exc:
         invalid = InvalidRequest.from_validation_error(exc)
-        raise _relocated(invalid, _ROOT) from None
+        raise relocated(invalid, _ROOT) from None
     try:
-        base_core = _core_of(sweep.base, limits)
+        base_core = core_of(sweep.base, limits)
     except InvalidRequest as exc:
-        raise _relocated(exc, (*_ROOT, "base")) from None
-    _report_indices(base_core, sweep.report_times_s)
+        raise relocated(exc, (*_ROOT, "base")) from None
+    report_indices(base_core, sweep.report_times_s)
     cost = float(base_core.estimated_cost_s) + 1e-3
     common = {"base": sweep.base, "report_times_s": sweep.report_times_s, "cost_per_case_s": cost}
 
@@ -268,9 +262,9 @@ def build_plan(
         _check_count(len(sweep.cases), max_cases, (*_ROOT, "cases"))
         for i, patch in enumerate(sweep.cases):
             try:
-                _core_of(merge_patch(sweep.base, patch), limits)
+                core_of(merge_patch(sweep.base, patch), limits)
             except InvalidRequest as exc:
-                raise _relocated(exc, (*_ROOT, "cases", i)) from None
+                raise relocated(exc, (*_ROOT, "cases", i)) from None
         return SweepPlan(
             mode="cases",
             n_cases=len(sweep.cases),
@@ -322,9 +316,9 @@ def build_plan(
         **common,  # type: ignore[arg-type]
     )
     try:
-        _core_of(case_request(plan, 0)[0], limits)
+        core_of(case_request(plan, 0)[0], limits)
     except InvalidRequest as exc:
-        raise _relocated(exc, (*_ROOT, "monte_carlo")) from None
+        raise relocated(exc, (*_ROOT, "monte_carlo")) from None
     return plan
 
 
@@ -333,20 +327,22 @@ def _check_count(n: int, max_cases: int, loc: Loc) -> None:
         raise InvalidRequest.at(loc, f"{n} cases; at most {max_cases} are allowed", "too_many")
 
 
-def _check_case(base: dict[str, Any], values: dict[str, Any], limits: Limits, loc: Loc, j: int):  # type: ignore[no-untyped-def]
+def _check_case(
+    base: dict[str, Any], values: dict[str, Any], limits: Limits, loc: Loc, j: int
+) -> None:
     ((path, value),) = values.items()
     try:
         request = set_path(base, path, value)
     except PathError as exc:
         raise InvalidRequest.at((*loc, "path"), str(exc), "invalid_path") from None
     try:
-        _core_of(request, limits)
+        core_of(request, limits)
     except InvalidRequest as exc:
         # Unknown names land at the path, bad values at the value.
         unknown = any(e.type == "extra_forbidden" for e in exc.errors)
         if unknown:
-            raise _relocated(exc, (*loc, "path"), inner=False) from None
-        raise _relocated(exc, (*loc, "values", j), inner=False) from None
+            raise relocated(exc, (*loc, "path"), inner=False) from None
+        raise relocated(exc, (*loc, "values", j), inner=False) from None
 
 
 # -- cases ------------------------------------------------------------------------------------
@@ -382,139 +378,3 @@ def case_request(plan: SweepPlan, i: int) -> tuple[dict[str, Any], dict[str, Any
     request = set_path(plan.base, "drift.terms", terms)
     values = {f"drift.terms.{k}.coefficients": terms[k]["coefficients"] for k in sorted(touched)}
     return request, values
-
-
-def _case_row(plan: SweepPlan, i: int, limits: Limits) -> bytes:
-    request, values = case_request(plan, i)
-    try:
-        req = _core_of(request, limits)
-        with contract_errors():
-            solution = core.predict(
-                req.model,
-                req.t_s,
-                req.solver,
-                tolerance=req.tolerance,
-                representation=req.representation,
-            )
-        idx = _report_indices(req, plan.report_times_s)
-    except InvalidRequest as exc:
-        raise _relocated(exc, ("case", i)) from None
-    drift = solution.drift_angle_rad[idx]
-    row = {
-        "values": values,
-        "t_s": solution.t_s[idx].tolist(),
-        "nu_rad_s": solution.nu_rad_s[idx].tolist(),
-        "rotation_angle_rad": solution.rotation_angle_rad[idx].tolist(),
-        "drift_angle_rad": {a: drift[:, n].tolist() for n, a in enumerate(_AXES)},
-    }
-    return orjson.dumps(row)
-
-
-def compute_chunk(
-    plan: SweepPlan,
-    start: int,
-    stop: int,
-    limits: Limits,
-    on_rows: Callable[[dict[int, bytes]], bool] | None = None,
-    flush_s: float = 0.25,
-) -> dict[int, bytes]:
-    """Rows of cases ``start..stop-1`` (case index -> row JSON).
-
-    ``on_rows`` (if given) receives the rows every ``flush_s`` and at the end, and returns
-    whether to go on (``False``: stop, the job was cancelled); it then gets only new rows and the
-    return value is what was not yet handed over (nothing).
-    """
-    rows: dict[int, bytes] = {}
-    last = time.monotonic()
-    for i in range(start, stop):
-        rows[i] = _case_row(plan, i, limits)
-        if on_rows is not None and time.monotonic() - last >= flush_s:
-            go_on = on_rows(rows)
-            rows, last = {}, time.monotonic()
-            if not go_on:
-                return {}
-    if on_rows is not None and rows:
-        on_rows(rows)
-        return {}
-    return rows
-
-
-def chunk_bounds(plan: SweepPlan, chunk_s: float, max_chunks_hint: int) -> list[tuple[int, int]]:
-    """Case ranges of about ``chunk_s`` estimated seconds each, at least ``max_chunks_hint``
-    of them when there are that many cases (so that every worker gets some)."""
-    n = plan.n_cases
-    size = max(1, int(chunk_s / max(plan.cost_per_case_s, 1e-6)))
-    size = min(size, max(1, math.ceil(n / max_chunks_hint)), 2000)
-    return [(s, min(s + size, n)) for s in range(0, n, size)]
-
-
-# -- result -----------------------------------------------------------------------------------
-
-
-def _summary(plan: SweepPlan, cases: list[dict[str, Any]]) -> dict[str, Any]:
-    def stats(matrix: np.ndarray) -> dict[str, Any]:
-        out: dict[str, Any] = {"mean": matrix.mean(axis=0).tolist()}
-        for p in plan.percentiles:
-            out[f"p{p:g}"] = np.percentile(matrix, p, axis=0).tolist()
-        return out
-
-    summary: dict[str, Any] = {"samples": len(cases), "percentiles": plan.percentiles}
-    summary["t_s"] = cases[0]["t_s"]
-    for name in ("nu_rad_s", "rotation_angle_rad"):
-        summary[name] = stats(np.array([c[name] for c in cases]))
-    summary["drift_angle_rad"] = {
-        a: stats(np.array([c["drift_angle_rad"][a] for c in cases])) for a in _AXES
-    }
-    return summary
-
-
-def assemble(plan: SweepPlan, rows: list[bytes]) -> bytes:
-    """The sweep result document from the rows in case order."""
-    body = b'{"cases":[' + b",".join(rows) + b"]"
-    if plan.mode == "monte_carlo":
-        cases = [orjson.loads(r) for r in rows]
-        body += b',"summary":' + orjson.dumps(_summary(plan, cases))
-    return body + b"}"
-
-
-def _flat(values: dict[str, Any]) -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for path, value in values.items():
-        if isinstance(value, list):
-            for n, item in enumerate(value):
-                out[f"{path}.{n}"] = item
-        else:
-            out[path] = value
-    return out
-
-
-def sweep_csv(document: bytes) -> str:
-    """One line per case and report time: case, the values set, t_s and the series (SI)."""
-    cases = orjson.loads(document)["cases"]
-    columns: list[str] = []
-    for case in cases:
-        for name in _flat(case["values"]):
-            if name not in columns:
-                columns.append(name)
-    header = ["case", *columns, "t_s", "nu_rad_s", "rotation_angle_rad"]
-    header += [f"drift_angle_{a}_rad" for a in _AXES]
-    lines = [",".join(header)]
-    for n, case in enumerate(cases):
-        flat = _flat(case["values"])
-        fixed = [str(n), *(_cell(flat.get(c, "")) for c in columns)]
-        for k, t in enumerate(case["t_s"]):
-            series = [case["nu_rad_s"][k], case["rotation_angle_rad"][k]]
-            series += [case["drift_angle_rad"][a][k] for a in _AXES]
-            lines.append(",".join([*fixed, repr(float(t)), *(repr(float(v)) for v in series)]))
-    return "\n".join(lines) + "\n"
-
-
-def _cell(value: Any) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, int | float):
-        return repr(value)
-    text = value if isinstance(value, str) else orjson.dumps(value).decode()
-    if any(ch in text for ch in ',"\n'):
-        return '"' + text.replace('"', '""') + '"'
-    return text

@@ -21,7 +21,8 @@ from api_schemas import PROBLEM_TYPES, InvalidRequest, Limits
 from api_schemas.jobs import JobKind
 from app.compute import tasks
 from app.jobs.store import JobStore
-from app.jobs.sweep_plan import SweepPlan, assemble, compute_chunk, plan_from_json
+from app.jobs.sweep import assemble, compute_chunk
+from app.jobs.sweep_plan import SweepPlan, plan_from_json
 
 __all__ = [
     "now_iso",

@@ -21,7 +21,7 @@ from app.http.body import read_limited_body
 from app.http.errors import ProblemException
 from app.http.security import require_api_key
 from app.jobs.service import JobGone, JobService
-from app.jobs.sweep_plan import sweep_csv
+from app.jobs.sweep import sweep_csv
 from app.render.csv_format import CSV_MEDIA_TYPE, wants_csv
 from app.routes.predictions import check_json_body_headers
 
