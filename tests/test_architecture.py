@@ -1,5 +1,5 @@
-"""The tree's layering holds: core imports neither the web layer nor the contract; no module of
-core or api_schemas is over about 450 lines."""
+"""The tree's layering holds: core imports neither the web layer nor the contract; no Python
+module of core, api_schemas or app is over about 450 lines."""
 
 from __future__ import annotations
 
@@ -75,7 +75,8 @@ MAX_MODULE_LINES = 450
 OVERSIZED_MODULES: dict[str, int] = {}
 
 
-@pytest.mark.parametrize("package", ["core", "api_schemas"])
+# Python modules only: app/web's static assets (HTML, JS, CSS, vendored bundles) are not concerned.
+@pytest.mark.parametrize("package", ["core", "api_schemas", "app"])
 def test_no_module_is_over_about_450_lines(package: str) -> None:
     too_long = {}
     for path in sorted((ROOT / package).rglob("*.py")):
