@@ -168,7 +168,6 @@ def test_scalar_and_in_place_forms_match_the_array_form() -> None:
     """The analytic loop's plain-float law and the in-place sampler against the array form:
     a few ulps (2e-15 relative where the in-place form takes cos/sin instead of the series)."""
     from core.methods.analytic.liouville import (
-        liouville_branch_scalar,
         liouville_nu_theta_into,
         liouville_nu_theta_scalar,
     )
@@ -187,10 +186,3 @@ def test_scalar_and_in_place_forms_match_the_array_form() -> None:
         full = np.full(tau.size, 1.0)
         liouville_nu_theta_into(nu0 * full, alpha * full, c0 * full, tau, into_nu, into_theta)
         np.testing.assert_allclose(into_nu, nu, rtol=2e-15)
-        branch, c1, c2 = liouville_branch(3.0, nu0, alpha, c0)
-        b_scalar, c1_scalar, c2_scalar = liouville_branch_scalar(3.0, nu0, alpha, c0)
-        assert branch == b_scalar
-        for a, b in ((c1, c1_scalar), (c2, c2_scalar)):
-            assert (a is None) == (b is None)
-            if a is not None and b is not None:
-                assert b == pytest.approx(a, rel=1e-14)

@@ -37,7 +37,6 @@ __all__ = [
     "liouville_nu_theta_scalar",
     "liouville_singularity",
     "liouville_branch",
-    "liouville_branch_scalar",
     "liouville_nu_theta_into",
 ]
 
@@ -186,31 +185,6 @@ def liouville_singularity(nu0: float, alpha: float, c0: float) -> float:
     return 1.0 / alpha if alpha > 0.0 else math.inf
 
 
-def liouville_branch(
-    t0: float, nu0: float, alpha: float, c0: float
-) -> tuple[Branch, float | None, float | None]:
-    """The paper's branch name and constants ``c1``, ``c2`` (``None`` where undefined)."""
-    if nu0 == 0.0:
-        return "zero", None, None
-    if c0 == 0.0:
-        return "exponential", None, None
-    q = alpha * alpha - 0.5 * c0 * nu0
-    c1 = 2.0 * q / abs(c0)
-    if q == 0.0:
-        return "rational", 0.0, (t0 + 1.0 / alpha) if alpha != 0.0 else None
-    k = math.sqrt(abs(q))
-    if q > 0.0:
-        # ch: tanh(u0) = alpha / k; sh: coth(u0) = alpha / k. Both are
-        # u0 = log|(1 + alpha/k) / (1 - alpha/k)| / 2, with the small factor taken exactly.
-        one_minus, one_plus = (float(v) for v in _one_minus_plus(nu0, alpha, c0, np.asarray(k)))
-        with np.errstate(divide="ignore"):
-            u0 = 0.5 * float(np.log(abs(one_plus / one_minus)))
-        c2 = t0 + u0 / k if math.isfinite(u0) else None
-        return ("ch" if c0 < 0.0 else "sh"), c1, c2
-    # nu = |c1| sin^-2(k (t - c2)), cot(phi0) = alpha / k, phi0 in (0, pi)
-    return "sin", c1, t0 + math.atan2(k, alpha) / k
-
-
 def liouville_nu_theta_scalar(
     nu0: float, alpha: float, c0: float, tau: float
 ) -> tuple[float, float]:
@@ -261,10 +235,16 @@ def liouville_nu_theta_scalar(
     return nu0 / (s * s), nu0 * big_s / s
 
 
-def liouville_branch_scalar(
+def liouville_branch(
     t0: float, nu0: float, alpha: float, c0: float
 ) -> tuple[Branch, float | None, float | None]:
-    """:func:`liouville_branch` in plain floats."""
+    """The paper's branch name and constants ``c1``, ``c2`` (``None`` where undefined).
+
+    ch: ``tanh(u0) = alpha / k``; sh: ``coth(u0) = alpha / k``; both are
+    ``u0 = log|(1 + alpha/k) / (1 - alpha/k)| / 2``, with the small factor taken exactly
+    through ``q - alpha^2 = -c0 nu0 / 2``. sin: ``cot(phi0) = alpha / k``, ``phi0`` in
+    ``(0, pi)``. Plain floats: it runs once per interval in the analytic loop.
+    """
     if nu0 == 0.0:
         return "zero", None, None
     if c0 == 0.0:

@@ -45,7 +45,7 @@ from core.methods.analytic.checks import (
     _PointCheck,
 )
 from core.methods.analytic.lean_end import _lean_end, _miss_model, _predict_end
-from core.methods.analytic.liouville import liouville_branch_scalar
+from core.methods.analytic.liouville import liouville_branch
 from core.methods.analytic.local_law import _Law, _law_and_axis, _Model
 from core.methods.analytic.sampling import _parts_or, _sample
 from core.model.compiled import CompiledModel
@@ -208,7 +208,7 @@ def solve_analytic(
             ell = law.elliptic
             elliptic = (float(ell.r), float(ell.h), float(ell.p))
         else:
-            branch, c1, c2 = liouville_branch_scalar(
+            branch, c1, c2 = liouville_branch(
                 t_k, law.liouville.nu0, law.liouville.half_log_slope, law.liouville.c0
             )
         intervals.append(
