@@ -41,33 +41,29 @@ def test_layer_imports_only_what_it_may(package: str) -> None:
     assert not offenders, f"{package} imports outside its layer: {offenders}"
 
 
-# Names that exist both in the core (its SI data) and in the contract (its HTTP rendering).
-SHARED_NAMES = {"Site", "AccelerationHistory", "Interval", "Comparison"}
+def _public_names(package: str) -> dict[str, object]:
+    """Every name a package's modules export (``__all__``), the package's own included."""
+    import importlib
 
-
-def _bare_imports(path: Path, package: str) -> set[str]:
-    """Names imported unaliased from ``package`` (or its modules) by one file."""
-    tree = ast.parse(path.read_text())
-    names: set[str] = set()
-    for node in ast.walk(tree):
-        if (
-            isinstance(node, ast.ImportFrom)
-            and node.level == 0
-            and node.module
-            and node.module.split(".")[0] == package
-        ):
-            names.update(a.asname or a.name for a in node.names)
+    names: dict[str, object] = {}
+    for path in sorted((ROOT / package).rglob("*.py")):
+        parts = path.relative_to(ROOT).with_suffix("").parts
+        module = importlib.import_module(".".join(parts[:-1] if parts[-1] == "__init__" else parts))
+        names.update({name: getattr(module, name) for name in getattr(module, "__all__", ())})
     return names
 
 
-def test_no_module_imports_the_core_and_the_contract_namesake_under_one_name() -> None:
-    clashes = {}
-    for top in ("core", "api_schemas", "app", "bench", "tests"):
-        for path in sorted((ROOT / top).rglob("*.py")):
-            both = _bare_imports(path, "core") & _bare_imports(path, "api_schemas") & SHARED_NAMES
-            if both:
-                clashes[str(path.relative_to(ROOT))] = sorted(both)
-    assert not clashes, f"core and api_schemas names imported under one name: {clashes}"
+def test_the_core_and_the_contract_share_no_public_name() -> None:
+    """One name, one thing: the core's SI data (GeodeticSite, SpecificForceHistory...) and the
+    contract's documents (Site, AccelerationHistory... the OpenAPI component names) differ."""
+    core_names, contract_names = _public_names("core"), _public_names("api_schemas")
+    # A name the contract re-exports from the core (the Literal ``Branch``) is one thing.
+    shared = {
+        n
+        for n in core_names.keys() & contract_names.keys()
+        if core_names[n] is not contract_names[n]
+    }
+    assert not shared, f"two things, one name, in core and api_schemas: {sorted(shared)}"
 
 
 MAX_MODULE_LINES = 450

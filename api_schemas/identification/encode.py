@@ -34,7 +34,7 @@ def _ref(powers: tuple[int, int, int], axis: int) -> dict[str, Any]:
 
 
 def _observability(
-    req: CoreIdentification, obs: ci.Observability, params: tuple[tuple[int, int], ...]
+    req: CoreIdentification, obs: ci.ObservabilityResult, params: tuple[tuple[int, int], ...]
 ) -> dict[str, Any]:
     terms = req.problem.terms
     combos = []
@@ -117,7 +117,7 @@ METHOD_TEXT = (
 )
 
 
-def encode_identification(req: CoreIdentification, fit: ci.Identification) -> bytes:
+def encode_identification(req: CoreIdentification, fit: ci.IdentificationResult) -> bytes:
     """The ``Identification`` document (``id`` first, then ``kind``: what the cache checks)."""
     cov, corr = _cov_out(fit.covariance, fit.correlation, req.units)
     doc = {
@@ -179,7 +179,7 @@ def _ypr_deg(c: FloatArray) -> tuple[float, float, float]:
     return y, p, r
 
 
-def encode_test_plan(req: CoreIdentification, plan: ci.TestPlan) -> bytes:
+def encode_test_plan(req: CoreIdentification, plan: ci.TestPlanResult) -> bytes:
     """The ``TestPlan`` document."""
     cov, corr = _cov_out(plan.covariance, plan.correlation, req.units)
     coefs = np.array([t.coefficients for t in req.problem.terms])

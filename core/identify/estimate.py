@@ -64,12 +64,12 @@ from core.identify.forward import (
 from core.identify.problem import (
     RANK_RTOL,
     ExperimentResiduals,
-    Identification,
     IdentificationProblem,
-    Observability,
+    IdentificationResult,
+    ObservabilityResult,
     RejectedPoint,
     Robust,
-    TestPlan,
+    TestPlanResult,
 )
 
 __all__ = [
@@ -137,7 +137,7 @@ def readable_null_space(null: FloatArray, units: FloatArray | None = None) -> Fl
 
 def _observability(
     js: FloatArray, d: FloatArray, units: FloatArray | None
-) -> tuple[Observability, FloatArray, FloatArray, int]:
+) -> tuple[ObservabilityResult, FloatArray, FloatArray, int]:
     """SVD of the scaled whitened Jacobian ``js``: the observability, ``s``, ``vt``, rank."""
     s, vt = _svd(js)
     p = js.shape[1]
@@ -150,7 +150,7 @@ def _observability(
     cond = smax / float(s[rank - 1]) if rank > 0 else math.inf
     full = np.zeros(p)
     full[: s.size] = s
-    obs = Observability(rank, full, cond, readable, estimable)
+    obs = ObservabilityResult(rank, full, cond, readable, estimable)
     return obs, s, vt, rank
 
 
@@ -224,7 +224,7 @@ def _covariance(
     return cov, se, corr
 
 
-def plan_test(problem: IdentificationProblem, units: FloatArray | None = None) -> TestPlan:
+def plan_test(problem: IdentificationProblem, units: FloatArray | None = None) -> TestPlanResult:
     """Predicted standard errors and observability of a test before any bench time, from the
     exact-model Jacobian at the starting coefficients (the readings' values are not used)."""
     exps, powers = _prepare(problem)
@@ -239,10 +239,12 @@ def plan_test(problem: IdentificationProblem, units: FloatArray | None = None) -
     d = _scaling(jw)
     obs, s, vt, rank = _observability(jw * d[None, :], d, units)
     cov, se, corr = _covariance(vt, s, rank, d, obs.estimable, 1.0)
-    return TestPlan(params, se, cov, corr, int(jw.shape[0]), obs)
+    return TestPlanResult(params, se, cov, corr, int(jw.shape[0]), obs)
 
 
-def identify(problem: IdentificationProblem, units: FloatArray | None = None) -> Identification:
+def identify(
+    problem: IdentificationProblem, units: FloatArray | None = None
+) -> IdentificationResult:
     """Estimate the unknown coefficients (see the module docstring for the method).
 
     Parameters
@@ -348,7 +350,7 @@ def identify(problem: IdentificationProblem, units: FloatArray | None = None) ->
         _residuals(e, ev[0], w, problem.robust)
         for e, ev, w in zip(exps, evals, weights, strict=True)
     )
-    return Identification(
+    return IdentificationResult(
         parameters=params,
         coefficients=coefs,
         estimate=x,

@@ -70,7 +70,7 @@ class IdentificationProblem:
 
 
 @dataclass(frozen=True)
-class Observability:
+class ObservabilityResult:
     """``singular_values`` of the whitened column-scaled Jacobian, descending; ``null_space``
     (q, P): readable combinations (weights on the parameters, in the units given to
     :func:`readable_null_space`) that the data cannot see; ``estimable`` (P,): parameters with no
@@ -103,7 +103,7 @@ class ExperimentResiduals:
 
 
 @dataclass(frozen=True)
-class Identification:
+class IdentificationResult:
     """The fit. Arrays over the parameters follow ``parameters`` ((term index, axis) pairs).
 
     ``coefficients`` (m, 3) SI: every term, known ones included. ``covariance`` and
@@ -123,16 +123,16 @@ class Identification:
     iterations: int
     converged: bool
     residuals: tuple[ExperimentResiduals, ...]
-    observability: Observability
+    observability: ObservabilityResult
     forward_solves: int = 0
     stats: dict[str, float] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
-class TestPlan:
+class TestPlanResult:
     parameters: tuple[tuple[int, int], ...]
     standard_errors: FloatArray
     covariance: FloatArray
     correlation: FloatArray
     readings: int
-    observability: Observability
+    observability: ObservabilityResult

@@ -100,7 +100,9 @@ def bench(
     return ci.IdentificationProblem(SITE, terms, tuple(exps), **options)  # type: ignore[arg-type]
 
 
-def truth_vector(powers: tuple[tuple[int, int, int], ...], fit: ci.Identification) -> np.ndarray:
+def truth_vector(
+    powers: tuple[tuple[int, int, int], ...], fit: ci.IdentificationResult
+) -> np.ndarray:
     coefs = si(powers, TRUE5 if powers == LINEAR5 else TRUE4)
     return np.array([coefs[k, j] for k, j in fit.parameters])
 
