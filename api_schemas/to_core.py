@@ -2,7 +2,9 @@
 history, and the work the request will take.
 
 This is the one place where units are converted (``api_schemas.units``) and where the cross-field
-rules of the contract are checked; the core checks its own preconditions again.
+rules of the contract are checked. The model's own preconditions (time order and sign, history
+coverage and range, the quaternion's norm) are the core's: they are run here, before a request
+is queued, and their errors reported at the request's fields.
 """
 
 from __future__ import annotations
@@ -37,9 +39,8 @@ __all__ = [
     "attitude_to_core",
 ]
 
-"""Largest specific-force component of a history, m/s^2 (1000 g: beyond any bench); the core's
-bound, which it also applies to the cubic interpolant between samples."""
 MAX_HISTORY_TIME_S = 1.0e9
+"""History sample times beyond +-this, s, are refused (the contract's bound: 30 years)."""
 GRID_END_RTOL = 1e-9
 
 
@@ -99,7 +100,10 @@ def output_grid(t_end_s: float, step_s: float, max_points: int) -> FloatArray:
     if not math.isfinite(ratio) or ratio > 2.0 * max_points:
         raise too_many
     steps = round(ratio)
-    ends_on_grid = abs(ratio - steps) <= GRID_END_RTOL * max(1.0, ratio)
+    # A horizon shorter than one step (by more than round-off of 0) still starts at t = 0.
+    ends_on_grid = (steps > 0 or t_end_s == 0.0) and abs(ratio - steps) <= GRID_END_RTOL * max(
+        1.0, ratio
+    )
     if not ends_on_grid:
         steps = math.floor(ratio)
     points = steps + 1 if ends_on_grid else steps + 2
@@ -281,8 +285,9 @@ def to_core_request(req: PredictionRequest, limits: Limits) -> CoreRequest:
         A rule across fields is broken (output form, lengths, coverage, duplicate powers...).
     """
     notes: list[str] = []
-    t_out = _output_times(req, limits)
+    # In the order of the document: the attitude's error is reported before the output's.
     attitude_np = attitude_to_core(req.attitude, ("body", "attitude"), notes)
+    t_out = _output_times(req, limits)
     drift = _drift(req)
     history = _history(req, t_out)
     site = core.GeodeticSite(

@@ -223,7 +223,11 @@ def parse_history_csv(
         core.check_history(samples)
     except core.InputError as exc:
         at = rows[exc.index][0] if exc.index is not None else None
-        column = "t_s" if exc.parameter == "history.t_s" else None
+        column = None
+        if exc.parameter == "history.t_s":
+            column = "t_s"
+        elif exc.parameter == "history.specific_force_ned_m_s2" and exc.index is not None:
+            column = _COLUMNS[1 + int(np.argmax(np.abs(a[exc.index])))]  # the cell at fault
         raise _error(at, column, exc.message, exc.kind) from None
     return ParsedHistory(t, a, unit)
 

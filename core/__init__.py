@@ -32,8 +32,6 @@ from core.methods.solve import (
     METHODS,
     MODEL_VERSION,
     MethodEntry,
-    check_inputs,
-    check_output_times,
     compare,
     predict,
     relative_rotation_angle,
@@ -48,6 +46,7 @@ from core.model.frames import (
     rotvec_from_dcm,
 )
 from core.model.history import MAX_SPECIFIC_FORCE_M_S2, check_history
+from core.model.inputs import check_inputs, check_output_times
 from core.types import (
     AnalyticInterval,
     DriftPolynomial,

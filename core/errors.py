@@ -82,10 +82,11 @@ class WorkLimitError(InputError):
     default_kind = "work_limit"
 
 
-def require_increasing(t: ArrayLike, parameter: str, noun: str) -> None:
+def require_increasing(t: ArrayLike, parameter: str) -> None:
     """Raise an :class:`InputError` at the first of ``t`` not after its predecessor.
 
-    ``noun`` names an element in the message (``"sample"``, ``"time"``).
+    The element is the error's ``index``; the message gives the two times, not positions (a
+    caller numbers its elements its own way: array indices, CSV lines).
     """
     t = np.asarray(t, dtype=float)
     steps = np.diff(t) <= 0.0
@@ -93,8 +94,7 @@ def require_increasing(t: ArrayLike, parameter: str, noun: str) -> None:
         i = int(np.argmax(steps)) + 1
         raise InputError(
             parameter,
-            f"times must be strictly increasing: {noun} {i} (t = {t[i]:.9g} s) is not after"
-            f" {noun} {i - 1} (t = {t[i - 1]:.9g} s)",
+            f"times must be strictly increasing: {t[i]:.9g} s comes after {t[i - 1]:.9g} s",
             index=i,
             kind="not_increasing",
         )

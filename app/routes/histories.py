@@ -123,7 +123,13 @@ async def _body_bytes(request: Request, service: PredictionService) -> bytes:
             **_PROBLEM,
         },
         415: {"description": "The body is not text/csv.", **_PROBLEM},
-        422: {"description": "Bad CSV: the error names the line and the column.", **_PROBLEM},
+        422: {
+            "description": (
+                "Bad CSV (a cell not a number, times not strictly increasing, a component beyond "
+                "+-1e4 m/s^2): the error names the line and the column."
+            ),
+            **_PROBLEM,
+        },
     },
     openapi_extra={"requestBody": _REQUEST_BODY},
 )

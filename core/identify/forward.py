@@ -23,10 +23,10 @@ from core.identify.quadrature import (
     _rodrigues,
 )
 from core.methods.picard import solve_picard
-from core.methods.solve import check_output_times
 from core.model.compiled import compile_model
 from core.model.frames import skew
 from core.model.history import check_history
+from core.model.inputs import check_output_times
 from core.model.polynomial import compile_polynomial
 from core.types import DriftPolynomial, PlatformModel
 
@@ -132,7 +132,7 @@ def check_reading_times(t_s: ArrayLike) -> FloatArray:
     InputError
         Naming ``t_s``, with the index of the first time at fault.
     """
-    t = check_output_times(t_s)
+    t = check_output_times(t_s, "reading times")
     if t[-1] <= 0.0:
         raise InputError("t_s", "the last reading must be after t = 0", kind="no_information")
     return t

@@ -25,14 +25,19 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import get_args
 
 import numpy as np
 
 from core.arrays import FloatArray
+from core.errors import InputError
 from core.model.earth import earth_rate_ned, normal_gravity
 from core.model.frames import cross
+from core.model.inputs import check_inputs
 from core.model.polynomial import compile_polynomial
 from core.types import Method, PlatformModel, SolverName
+
+_METHOD_NAMES = frozenset(get_args(Method))
 
 __all__ = ["WorkEstimate", "estimate_work", "choose_method", "AUTO_MAX_INTERVALS"]
 
@@ -193,8 +198,20 @@ def estimate_work(
 
     With ``compare`` the numerical reference is added (each method runs twice: timed, then
     under tracemalloc).
+
+    Raises
+    ------
+    InputError
+        The grid or the history breaks a precondition (:func:`core.check_inputs`), or
+        ``method`` is unknown.
     """
-    t = np.asarray(t_s, dtype=float)
+    t = check_inputs(model, t_s)
+    if method not in _METHOD_NAMES:
+        raise InputError(
+            "method",
+            f"unknown method {method!r}; one of {sorted(_METHOD_NAMES)}",
+            kind="unknown_method",
+        )
     costs, intervals, turn = _costs(model, t, tolerance)
     used: SolverName
     if method == "auto":

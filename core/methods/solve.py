@@ -12,12 +12,12 @@ from numpy.typing import ArrayLike
 from scipy.spatial.transform import Rotation
 
 from core.arrays import FloatArray
-from core.errors import InputError, require_increasing
+from core.errors import InputError
 from core.methods.analytic.propagation import solve_analytic
 from core.methods.cost import choose_method
 from core.methods.reference import solve_reference
 from core.model.compiled import CompiledModel, compile_model
-from core.model.history import check_history
+from core.model.inputs import check_inputs
 from core.types import (
     DriftSolution,
     Method,
@@ -32,8 +32,6 @@ __all__ = [
     "METHODS",
     "MethodEntry",
     "resolve_method",
-    "check_inputs",
-    "check_output_times",
     "predict",
     "compare",
     "relative_rotation_angle",
@@ -41,46 +39,6 @@ __all__ = [
 
 MODEL_VERSION = "gyrodrift-core/2"
 """Changes whenever a result for the same inputs may change; part of the HTTP cache key."""
-
-
-def check_output_times(t_s: ArrayLike) -> FloatArray:
-    """The output grid as float64, checked: non-empty, 1-D, finite, from 0 on, increasing.
-
-    Raises
-    ------
-    InputError
-        Naming ``t_s``, with the ``index`` of the first time at fault.
-    """
-    t = np.asarray(t_s, dtype=float)
-    if t.ndim != 1 or t.size == 0:
-        raise InputError("t_s", "expected a non-empty 1-D array of output times", kind="too_short")
-    finite = np.isfinite(t)
-    if not np.all(finite):
-        first = int(np.argmin(finite))
-        raise InputError("t_s", "output times must be finite", index=first, kind="not_finite")
-    if t[0] < 0.0:
-        raise InputError(
-            "t_s",
-            "output times start at 0 or later (the initial attitude is at t = 0)",
-            index=0,
-            kind="negative_time",
-        )
-    require_increasing(t, "t_s", "time")
-    return t
-
-
-def check_inputs(model: PlatformModel, t_s: ArrayLike) -> FloatArray:
-    """The preconditions of :func:`predict` on the grid and the history, in O(n), no solve.
-
-    The output times (:func:`check_output_times`) and the history's samples, which must cover
-    ``[0, t_s[-1]]`` (:func:`core.model.history.check_history`). The HTTP layer calls this
-    before it queues a request; :func:`predict` and :func:`compare` call it again.
-    Returns the grid as float64.
-    """
-    t = check_output_times(t_s)
-    if model.history is not None:
-        check_history(model.history, float(t[-1]))
-    return t
 
 
 class _Options(NamedTuple):

@@ -10,6 +10,7 @@ from scipy.interpolate import CubicSpline
 
 from core.arrays import FloatArray
 from core.errors import InputError, require_increasing
+from core.model.earth import STANDARD_GRAVITY_M_S2
 from core.types import SpecificForceHistory
 
 __all__ = [
@@ -151,14 +152,16 @@ def check_history(history: SpecificForceHistory, t_end_s: float | None = None) -
         )
     if not (np.all(np.isfinite(t)) and np.all(np.isfinite(a))):
         raise InputError("history", "sample times and values must be finite", kind="not_finite")
-    require_increasing(t, "history.t_s", "sample")
+    require_increasing(t, "history.t_s")
     peak = float(np.max(np.abs(a)))
     if peak > MAX_SPECIFIC_FORCE_M_S2:
         i, j = np.unravel_index(int(np.argmax(np.abs(a))), a.shape)
+        g0 = STANDARD_GRAVITY_M_S2
         raise InputError(
             "history.specific_force_ned_m_s2",
-            f"component {'NED'[j]} is {a[i, j]:.6g} m/s^2 at t = {t[i]:.9g} s (sample {i}),"
-            f" beyond +-{MAX_SPECIFIC_FORCE_M_S2:g} m/s^2",
+            f"the {'NED'[j]} component is {a[i, j]:.6g} m/s^2 ({a[i, j] / g0:.6g} g) at"
+            f" t = {t[i]:.9g} s, beyond +-{MAX_SPECIFIC_FORCE_M_S2:g} m/s^2"
+            f" ({MAX_SPECIFIC_FORCE_M_S2 / g0:.5g} g)",
             index=int(i),
             kind="out_of_range",
         )

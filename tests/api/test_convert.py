@@ -1,4 +1,5 @@
-"""api_schemas.convert: the output grid, unit conversion at the edge, and the cache key."""
+"""api_schemas.to_core and cache_key: the output grid, unit conversion at the edge, the cache key,
+and the core's errors at the request's fields."""
 
 from __future__ import annotations
 
@@ -36,6 +37,8 @@ def _core(request: dict[str, Any]) -> Any:
         (5.0, 10.0, [0.0, 5.0]),
         (1000.0, 30.0, [*(30.0 * np.arange(34)), 1000.0]),
         (1.0, 1.0, [0.0, 1.0]),
+        (1e-12, 1.0, [0.0, 1e-12]),  # shorter than a step by more than round-off: from 0 still
+        (0.0, 1.0, [0.0]),
     ],
 )
 def test_output_grid(t_end_s: float, step_s: float, expected: list[float]) -> None:

@@ -110,7 +110,16 @@ async def test_unit_by_query_parameter_or_header_names(api: httpx.AsyncClient) -
             ["body", 5, "t_s"],
             "strictly increasing",
         ),
-        ("t_s,a_n,a_e,a_d\n0,0,0,-9.8\n1,2e4,0,-9.8\n", ["body", 3], "beyond +-10000 m/s^2"),
+        (
+            "t_s,a_n,a_e,a_d\n0,0,0,-9.8\n1,2e4,0,-9.8\n",
+            ["body", 3, "a_n"],
+            "line 3, column a_n: the N component is 20000 m/s^2 (2039.43 g)",
+        ),
+        (
+            "t_s,a_n_g,a_e_g,a_d_g\n0,0,0,-1\n1,0,-1100,-1\n",
+            ["body", 3, "a_e"],
+            "(-1100 g) at t = 1 s, beyond +-10000 m/s^2 (1019.7 g)",
+        ),
         ("t_s,a_n_g,a_e,a_d_g\n0,0,0,-1\n1,0,0,-1\n", ["body", 1], "same unit"),
         ("t_s,a_n,a_e,a_d\n0,0,0,-9.8\n", ["body"], "at least 2"),
         ("", ["body"], "no header"),

@@ -48,7 +48,8 @@ def test_preconditions_name_parameter_index_and_kind(
     index: int | None,
     kind: str,
 ) -> None:
-    for check in (core.check_inputs, core.predict):
+    estimate = lambda m, t: core.estimate_work(m, t, "auto", 1e-2)  # noqa: E731
+    for check in (core.check_inputs, core.predict, estimate):
         with pytest.raises(core.InputError) as err:
             check(model, t)
         assert (err.value.parameter, err.value.index, err.value.kind) == (parameter, index, kind)
@@ -60,6 +61,12 @@ def test_preconditions_name_parameter_index_and_kind(
             index,
             kind,
         )
+
+
+def test_estimate_work_refuses_an_unknown_method() -> None:
+    with pytest.raises(core.InputError) as err:
+        core.estimate_work(seed_scenario(), [0.0, 1.0], "bogus", 1e-2)  # type: ignore[arg-type]
+    assert (err.value.parameter, err.value.kind) == ("method", "unknown_method")
 
 
 def test_good_inputs_pass_and_return_the_grid() -> None:
