@@ -41,7 +41,7 @@ __all__ = [
     "solve_identification",
     "solve_test_plan",
     "IdentificationService",
-    "IdentificationResult",
+    "ServedIdentification",
     "get_identification_service",
 ]
 
@@ -88,7 +88,9 @@ def solve_test_plan(request: CoreIdentification) -> bytes:
 
 
 @dataclass(frozen=True)
-class IdentificationResult:
+class ServedIdentification:
+    """The document of an identification or a test plan as served: its id, its bytes, and where it came from."""
+
     key: str
     document: bytes
     layer: Layer | None
@@ -125,12 +127,12 @@ class IdentificationService:
             fn, job, cost_s=job.estimated_cost_s, timeout_s=self.service.compute_timeout_s
         )
 
-    async def identify(self, body: ReceivedBody) -> IdentificationResult:
+    async def identify(self, body: ReceivedBody) -> ServedIdentification:
         """The ``Identification`` document for a body (from the cache when it can)."""
         job = await self._prepare(body, "identification")
         hit = await self.lookup(job.key)
         if hit is not None:
-            return IdentificationResult(job.key, hit.value, hit.layer)
+            return ServedIdentification(job.key, hit.value, hit.layer)
 
         async def compute() -> tuple[bytes, bool]:
             again = await self.lookup(job.key)
@@ -140,7 +142,7 @@ class IdentificationService:
             return document, await self.service.cache.put(job.key, document)
 
         (document, stored), _ = await self.flights.run(job.key, compute)
-        return IdentificationResult(job.key, document, None, stored)
+        return ServedIdentification(job.key, document, None, stored)
 
     async def plan(self, body: ReceivedBody) -> bytes:
         """The ``TestPlan`` document for a body (computed each time: it is cheap)."""

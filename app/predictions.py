@@ -33,7 +33,7 @@ from app.http.body import ReceivedBody
 from app.metrics import ANALYTIC_INTERVALS, COMPUTE_DURATION
 from app.settings import Settings
 
-__all__ = ["PredictionService", "PredictionResult", "PARSE_S_PER_BYTE", "LOOP_PARSE_BYTES"]
+__all__ = ["PredictionService", "ServedPrediction", "PARSE_S_PER_BYTE", "LOOP_PARSE_BYTES"]
 
 _KEY = re.compile(r"[0-9a-f]{64}")
 
@@ -48,7 +48,9 @@ Job = CoreRequest | tasks.Prepared
 
 
 @dataclass(frozen=True)
-class PredictionResult:
+class ServedPrediction:
+    """The document of a prediction as served: its id, its bytes, and where it came from."""
+
     key: str
     document: bytes
     layer: Layer | None
@@ -113,7 +115,7 @@ class PredictionService:
         if len(self._keys_by_body) > BODY_KEYS_REMEMBERED:
             self._keys_by_body.popitem(last=False)
 
-    async def predict(self, body: ReceivedBody) -> PredictionResult:
+    async def predict(self, body: ReceivedBody) -> ServedPrediction:
         """The ``Prediction`` document for a request body (from the cache when it can).
 
         A body sent before, byte for byte, is not parsed again: its digest names its key (the
@@ -127,7 +129,7 @@ class PredictionService:
             if known is not None:
                 hit = await self.cache.lookup(known)
                 if hit is not None:
-                    return PredictionResult(known, hit.value, hit.layer)
+                    return ServedPrediction(known, hit.value, hit.layer)
         job = await self._prepare(body)
         if digest is not None:
             self._remember_key(digest, job.key)
@@ -135,10 +137,10 @@ class PredictionService:
         try:
             hit = await self.cache.lookup(job.key)
             if hit is not None:
-                return PredictionResult(job.key, hit.value, hit.layer)
+                return ServedPrediction(job.key, hit.value, hit.layer)
             leader = not self.flights.running(job.key)
             (document, layer), _ = await self.flights.run(job.key, lambda: self._compute(job))
-            return PredictionResult(job.key, document, layer)
+            return ServedPrediction(job.key, document, layer)
         finally:
             if not leader and isinstance(job, tasks.Prepared):
                 Path(job.path).unlink(missing_ok=True)
