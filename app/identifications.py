@@ -89,7 +89,7 @@ def solve_test_plan(request: CoreIdentification) -> bytes:
 
 @dataclass(frozen=True)
 class ServedIdentification:
-    """The document of an identification or a test plan as served: its id, its bytes, and where it came from."""
+    """An identification's (or a test plan's) document as served: id, bytes, where it came from."""
 
     key: str
     document: bytes
