@@ -55,6 +55,8 @@ class ServedPrediction:
     document: bytes
     layer: Layer | None
     """Where it came from: a cache layer, or ``None`` when computed for this request."""
+    stored: bool | None = None
+    """When computed, whether the cache kept it (``None`` on a hit)."""
 
     @property
     def cache_hit(self) -> bool:
@@ -77,7 +79,7 @@ class PredictionService:
         self.local_compute_s = settings.local_compute_s
         self.cache = cache
         self.pool = pool
-        self.flights: SingleFlight[tuple[bytes, Layer | None]] = SingleFlight()
+        self.flights: SingleFlight[tuple[bytes, Layer | None, bool | None]] = SingleFlight()
         self._local = CapacityLimiter(1)
         self._keys_by_body: OrderedDict[bytes, str] = OrderedDict()
 
@@ -139,19 +141,23 @@ class PredictionService:
             if hit is not None:
                 return ServedPrediction(job.key, hit.value, hit.layer)
             leader = not self.flights.running(job.key)
-            (document, layer), _ = await self.flights.run(job.key, lambda: self._compute(job))
-            return ServedPrediction(job.key, document, layer)
+            (document, layer, stored), _ = await self.flights.run(
+                job.key, lambda: self._compute(job)
+            )
+            return ServedPrediction(job.key, document, layer, stored)
         finally:
             if not leader and isinstance(job, tasks.Prepared):
                 Path(job.path).unlink(missing_ok=True)
 
-    async def _compute(self, job: Job) -> tuple[bytes, Layer | None]:
-        """The flight of a key: it owns ``job`` (and its file) from here on."""
+    async def _compute(self, job: Job) -> tuple[bytes, Layer | None, bool | None]:
+        """The flight of a key: it owns ``job`` (and its file) from here on. Returns the
+        document, the cache layer it came from (``None``: computed) and, computed, whether the
+        cache kept it."""
         try:
             # A flight of the same key may have finished between our miss and this one.
             hit: CacheHit | None = await self.cache.lookup(job.key)
             if hit is not None:
-                return hit.value, hit.layer
+                return hit.value, hit.layer, None
             solved = await self._solve(job)
             COMPUTE_DURATION.labels(solved.method).observe(solved.compute_s)
             if solved.intervals is not None:
@@ -163,8 +169,7 @@ class PredictionService:
                     document = await self.pool.run_in_thread(path.read_bytes)
                 finally:
                     path.unlink(missing_ok=True)
-            await self.cache.put(job.key, document)
-            return document, None
+            return document, None, await self.cache.put(job.key, document)
         finally:
             if isinstance(job, tasks.Prepared):
                 Path(job.path).unlink(missing_ok=True)

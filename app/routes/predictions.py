@@ -232,18 +232,9 @@ async def predict_drift(
     )
     body = await resolve_history_ids(service.cache, service.pool, body)
     result = await service.predict(body)
-    stored: bool | None = None
-    if result.layer is None:
-        # What TieredCache.put answered, once the service passes it on; until then, the bound.
-        reported = getattr(result, "stored", None)
-        stored = (
-            reported
-            if isinstance(reported, bool)
-            else service.cache.would_store(len(result.document))
-        )
     csv = DisplayUnits(angle_unit, rate_unit) if wants_csv(request.headers.get("accept")) else None
     return await _prediction_response(
-        service, result.key, result.document, result.layer, stored, csv=csv
+        service, result.key, result.document, result.layer, result.stored, csv=csv
     )
 
 
