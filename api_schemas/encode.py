@@ -68,7 +68,7 @@ def _interval(iv: core.AnalyticInterval) -> Interval:
 
 def _comparison(cmp: core.MethodComparison) -> Comparison:
     return Comparison.model_construct(
-        method=cmp.method,  # type: ignore[arg-type]
+        method=cmp.method,
         max_projection_deviation=float(cmp.max_projection_deviation),
         max_inertial_projection_deviation=float(cmp.max_inertial_projection_deviation),
         max_nu_deviation=float(cmp.max_nu_deviation),
@@ -126,7 +126,7 @@ def encode_prediction(
     at_rest = request.model.history is None
     doc = Prediction.model_construct(
         id=request.key,
-        method=solution.method,  # type: ignore[arg-type]
+        method=solution.method,
         model_version=core.MODEL_VERSION,
         gravity_m_s2=float(solution.gravity_m_s2) if at_rest else None,
         t_s=_array(solution.t_s),  # type: ignore[arg-type]

@@ -187,7 +187,7 @@ class DriftSolution:
         Gravity magnitude actually used for the static history.
     """
 
-    method: str
+    method: SolverName
     t_s: FloatArray
     nu_rad_s: FloatArray
     omega_platform_rad_s: FloatArray
@@ -213,7 +213,7 @@ class MethodComparison:
     the drift passes pi). Ratios are reference over ``method``: how many times cheaper it was.
     """
 
-    method: str
+    method: SolverName
     solution: DriftSolution
     reference: DriftSolution
     max_projection_deviation: float

@@ -9,6 +9,7 @@ local error estimates of a smooth method are not valid.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import replace
 
 import numpy as np
@@ -30,7 +31,7 @@ MAX_RHS_EVALUATIONS = 1_000_000
 :class:`WorkLimitError` rather than running unbounded."""
 
 
-def _rhs(problem: CompiledModel, budget: list[int]):  # type: ignore[no-untyped-def]
+def _rhs(problem: CompiledModel, budget: list[int]) -> Callable[[float, FloatArray], FloatArray]:
     def rhs(t: float, y: FloatArray) -> FloatArray:
         budget[0] -= 1
         if budget[0] < 0:

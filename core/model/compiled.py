@@ -19,7 +19,7 @@ from core.model.earth import earth_rate_ned, normal_gravity
 from core.model.frames import cross, skew
 from core.model.history import History, compile_history, static_history
 from core.model.polynomial import CompiledPolynomial, compile_polynomial, compose_jet
-from core.types import AnalyticInterval, DriftSolution, PlatformModel
+from core.types import AnalyticInterval, DriftSolution, PlatformModel, SolverName
 
 __all__ = ["CompiledModel", "compile_model", "rotate_by_transpose", "chunks", "OutputSeries"]
 
@@ -46,7 +46,7 @@ class OutputSeries:
 
     def solution(
         self,
-        method: str,
+        method: SolverName,
         t_s: FloatArray,
         problem: CompiledModel,
         stats: dict[str, float],
