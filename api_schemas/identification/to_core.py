@@ -4,7 +4,7 @@ its cache key and cost) after the cross-field rules; the core's rejections at th
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Literal
 
 import numpy as np
@@ -17,7 +17,9 @@ from api_schemas.identification.request import (
     IDENTIFICATION_VERSION,
     AxisSigma,
     DriftModel,
+    Experiment,
     IdentificationRequest,
+    PlannedExperiment,
     TestPlanRequest,
     TumblePositions,
     _Common,
@@ -26,7 +28,7 @@ from api_schemas.limits import Limits
 from api_schemas.to_core import attitude_to_core, history_to_core, output_grid
 from api_schemas.units import M_S2_PER_ACCELERATION_UNIT, RAD_S_PER_RATE_UNIT
 from core import identify as ci
-from core.arrays import FloatArray
+from core.arrays import BoolArray, FloatArray
 
 __all__ = [
     "IDENTIFICATION_VERSION",
@@ -144,6 +146,129 @@ def _cost(experiments: tuple[ci.BenchExperiment, ...], parameters: int, iteratio
     return per_eval * (1 + iterations)
 
 
+class _Experiments:
+    """The experiments of a request as they are converted: names unique, readings bounded."""
+
+    def __init__(self, max_readings: int) -> None:
+        self.max_readings = max_readings
+        self.items: list[ci.BenchExperiment] = []
+        self.names: dict[str, int] = {}
+        self.readings = 0
+
+    def add(self, loc: tuple[str | int, ...], exp: ci.BenchExperiment) -> None:
+        if exp.name in self.names:
+            raise InvalidRequest.at(
+                (*loc, "name"),
+                f"name already used by experiment {self.names[exp.name]}",
+                "duplicate_name",
+            )
+        self.names[exp.name] = len(self.items)
+        self.readings += int(exp.mask().sum())
+        if self.readings > self.max_readings:
+            raise InvalidRequest.at(
+                loc, f"at most {self.max_readings} readings allowed in all", "too_many_readings"
+            )
+        self.items.append(exp)
+
+
+def _experiment(
+    e: Experiment | PlannedExperiment,
+    loc: tuple[str | int, ...],
+    t: FloatArray,
+    notes: list[str],
+    drift_angle_rad: FloatArray | None = None,
+    read: BoolArray | None = None,
+) -> ci.BenchExperiment:
+    """A bench run at ``loc``: its attitude and history in SI (checked), with its readings."""
+    return ci.BenchExperiment(
+        e.name,
+        attitude_to_core(e.attitude, (*loc, "attitude"), notes),
+        t,
+        _sigma(e.measurements.sigma_rad, t.size),
+        drift_angle_rad,
+        history_to_core(e.acceleration, float(t[-1]), (*loc, "acceleration")),
+        read,
+    )
+
+
+def _measured(
+    e: Experiment, loc: tuple[str | int, ...], limits: Limits, notes: list[str]
+) -> ci.BenchExperiment:
+    """An identification's experiment: the readings, NaN where an axis or a reading is absent."""
+    mloc = (*loc, "measurements")
+    t = _times(e.measurements.t_s, (*mloc, "t_s"), limits)
+    phi = np.full((t.size, 3), np.nan)
+    for j, axis in enumerate(_AXES):
+        values = getattr(e.measurements.drift_angle_rad, axis)
+        if values is None:
+            continue
+        if len(values) != t.size:
+            raise InvalidRequest.at(
+                (*mloc, "drift_angle_rad", axis),
+                f"has {len(values)} readings but t_s has {t.size}",
+                "length_mismatch",
+            )
+        phi[:, j] = [math.nan if v is None else v for v in values]
+    if not np.any(np.isfinite(phi)):
+        raise InvalidRequest.at(
+            (*mloc, "drift_angle_rad"), "no readings in this experiment", "no_measurements"
+        )
+    if np.nanmax(np.abs(phi)) > 10.0:
+        raise InvalidRequest.at(
+            (*mloc, "drift_angle_rad"),
+            "drift angles beyond 10 rad: are they in rad?",
+            "out_of_range",
+        )
+    return _experiment(e, loc, t, notes, drift_angle_rad=phi)
+
+
+def _planned(
+    pe: PlannedExperiment, loc: tuple[str | int, ...], limits: Limits, notes: list[str]
+) -> ci.BenchExperiment:
+    """A test plan's experiment: which axes will be read, when."""
+    t = _times(pe.measurements.t_s, (*loc, "measurements", "t_s"), limits)
+    read = np.zeros((t.size, 3), dtype=bool)
+    for axis in pe.measurements.axes or list(_AXES):
+        read[:, _AXES.index(axis)] = True
+    return _experiment(pe, loc, t, notes, read=read)
+
+
+def _positions(req: TestPlanRequest, limits: Limits) -> list[ci.BenchExperiment]:
+    """A test plan's ready-made positions (a set, or a tumble), all on one sampling."""
+    if req.positions is None:
+        if req.sampling is not None:
+            raise InvalidRequest.at(
+                ("body", "sampling"), "sampling applies to positions only", "unused"
+            )
+        return []
+    if req.sampling is None:
+        raise InvalidRequest.at(("body", "sampling"), "positions need their sampling", "missing")
+    sloc = ("body", "sampling")
+    s = req.sampling
+    if s.t_s is not None:
+        if s.t_end_s is not None or s.step_s is not None:
+            raise InvalidRequest.at(
+                sloc, "give either t_end_s with step_s, or t_s", "sampling_form"
+            )
+        t = _times(s.t_s, (*sloc, "t_s"), limits)
+    elif s.t_end_s is not None and s.step_s is not None:
+        if s.t_end_s > limits.max_horizon_s:
+            raise InvalidRequest.at(
+                (*sloc, "t_end_s"),
+                f"at most {limits.max_horizon_s:g} s allowed",
+                "horizon_too_long",
+            )
+        t = output_grid(s.t_end_s, s.step_s, limits.max_output_points)[1:]
+    else:
+        raise InvalidRequest.at(sloc, "give t_end_s with step_s, or t_s", "missing")
+    if isinstance(req.positions, TumblePositions):
+        tum = req.positions.tumble
+        preset = ci.position_set("tumble", axis=tum.axis, steps=tum.steps)
+    else:
+        preset = ci.position_set(req.positions)
+    return [ci.BenchExperiment(name, c, t, _sigma(s.sigma_rad, t.size)) for name, c in preset]
+
+
 def to_core_identification(
     req: IdentificationRequest | TestPlanRequest, limits: Limits
 ) -> CoreIdentification:
@@ -157,139 +282,42 @@ def to_core_identification(
     notes: list[str] = []
     terms, term_units, fixed = _terms(req.model, limits)
     site, gravity = _site_and_gravity(req)
-    experiments: list[ci.BenchExperiment] = []
-    positions: list[tuple[str, FloatArray]] = []
-    names: dict[str, int] = {}
-    readings_total = 0
-
-    def add(name: str, loc: tuple[str | int, ...], exp: ci.BenchExperiment) -> None:
-        nonlocal readings_total
-        if name in names:
-            raise InvalidRequest.at(
-                (*loc, "name"), f"name already used by experiment {names[name]}", "duplicate_name"
-            )
-        names[name] = len(experiments)
-        readings_total += int(exp.mask().sum())
-        if readings_total > limits.max_output_points:
-            raise InvalidRequest.at(
-                loc,
-                f"at most {limits.max_output_points} readings allowed in all",
-                "too_many_readings",
-            )
-        experiments.append(exp)
-        positions.append((name, exp.attitude_np))
-
+    found = _Experiments(limits.max_output_points)
     if isinstance(req, IdentificationRequest):
         kind: Literal["identification", "test_plan"] = "identification"
         for i, e in enumerate(req.experiments):
             loc: tuple[str | int, ...] = ("body", "experiments", i)
-            mloc = (*loc, "measurements")
-            t = _times(e.measurements.t_s, (*mloc, "t_s"), limits)
-            phi = np.full((t.size, 3), np.nan)
-            given = 0
-            for j, axis in enumerate(_AXES):
-                values = getattr(e.measurements.drift_angle_rad, axis)
-                if values is None:
-                    continue
-                if len(values) != t.size:
-                    raise InvalidRequest.at(
-                        (*mloc, "drift_angle_rad", axis),
-                        f"has {len(values)} readings but t_s has {t.size}",
-                        "length_mismatch",
-                    )
-                phi[:, j] = [math.nan if v is None else v for v in values]
-                given += 1
-            if not np.any(np.isfinite(phi)):
-                raise InvalidRequest.at(
-                    (*mloc, "drift_angle_rad"), "no readings in this experiment", "no_measurements"
-                )
-            if np.nanmax(np.abs(phi)) > 10.0:
-                raise InvalidRequest.at(
-                    (*mloc, "drift_angle_rad"),
-                    "drift angles beyond 10 rad: are they in rad?",
-                    "out_of_range",
-                )
-            att = attitude_to_core(e.attitude, (*loc, "attitude"), notes)
-            hist = history_to_core(e.acceleration, float(t[-1]), (*loc, "acceleration"))
-            exp = ci.BenchExperiment(
-                e.name, att, t, _sigma(e.measurements.sigma_rad, t.size), phi, hist
+            found.add(loc, _measured(e, loc, limits, notes))
+        iterations = 3 if req.robust is None else 8
+    else:
+        kind = "test_plan"
+        for exp in _positions(req, limits):
+            found.add(("body", "positions"), exp)
+        for i, pe in enumerate(req.experiments):
+            loc = ("body", "experiments", i)
+            found.add(loc, _planned(pe, loc, limits, notes))
+        if not found.items:
+            raise InvalidRequest.at(
+                ("body", "experiments"), "give positions or experiments", "no_experiments"
             )
-            add(e.name, loc, exp)
-        problem = ci.IdentificationProblem(
-            site=site,
-            terms=terms,
-            experiments=tuple(experiments),
-            gravity_m_s2=gravity,
-            earth_rate_rad_s=req.earth_rate_rad_s,
+        iterations = 0
+    experiments = found.items
+    readings_total = found.readings
+    positions = [(e.name, e.attitude_np) for e in experiments]
+    problem = ci.IdentificationProblem(
+        site=site,
+        terms=terms,
+        experiments=tuple(experiments),
+        gravity_m_s2=gravity,
+        earth_rate_rad_s=req.earth_rate_rad_s,
+    )
+    if isinstance(req, IdentificationRequest):
+        problem = replace(
+            problem,
             scale_covariance=req.scale_covariance,
             robust=req.robust,
             max_iterations=req.max_iterations,
         )
-        iterations = 3 if req.robust is None else 8
-    else:
-        kind = "test_plan"
-        if req.positions is not None:
-            if req.sampling is None:
-                raise InvalidRequest.at(
-                    ("body", "sampling"), "positions need their sampling", "missing"
-                )
-            sloc = ("body", "sampling")
-            s = req.sampling
-            if s.t_s is not None:
-                if s.t_end_s is not None or s.step_s is not None:
-                    raise InvalidRequest.at(
-                        sloc, "give either t_end_s with step_s, or t_s", "sampling_form"
-                    )
-                t = _times(s.t_s, (*sloc, "t_s"), limits)
-            elif s.t_end_s is not None and s.step_s is not None:
-                if s.t_end_s > limits.max_horizon_s:
-                    raise InvalidRequest.at(
-                        (*sloc, "t_end_s"),
-                        f"at most {limits.max_horizon_s:g} s allowed",
-                        "horizon_too_long",
-                    )
-                t = output_grid(s.t_end_s, s.step_s, limits.max_output_points)[1:]
-            else:
-                raise InvalidRequest.at(sloc, "give t_end_s with step_s, or t_s", "missing")
-            if isinstance(req.positions, TumblePositions):
-                tum = req.positions.tumble
-                preset = ci.position_set("tumble", axis=tum.axis, steps=tum.steps)
-            else:
-                preset = ci.position_set(req.positions)
-            for name, c in preset:
-                add(
-                    name,
-                    ("body", "positions"),
-                    ci.BenchExperiment(name, c, t, _sigma(s.sigma_rad, t.size)),
-                )
-        elif req.sampling is not None:
-            raise InvalidRequest.at(
-                ("body", "sampling"), "sampling applies to positions only", "unused"
-            )
-        for i, pe in enumerate(req.experiments):
-            loc = ("body", "experiments", i)
-            t = _times(pe.measurements.t_s, (*loc, "measurements", "t_s"), limits)
-            read = np.zeros((t.size, 3), dtype=bool)
-            for axis in pe.measurements.axes or list(_AXES):
-                read[:, _AXES.index(axis)] = True
-            att = attitude_to_core(pe.attitude, (*loc, "attitude"), notes)
-            hist = history_to_core(pe.acceleration, float(t[-1]), (*loc, "acceleration"))
-            exp = ci.BenchExperiment(
-                pe.name, att, t, _sigma(pe.measurements.sigma_rad, t.size), None, hist, read
-            )
-            add(pe.name, loc, exp)
-        if not experiments:
-            raise InvalidRequest.at(
-                ("body", "experiments"), "give positions or experiments", "no_experiments"
-            )
-        problem = ci.IdentificationProblem(
-            site=site,
-            terms=terms,
-            experiments=tuple(experiments),
-            gravity_m_s2=gravity,
-            earth_rate_rad_s=req.earth_rate_rad_s,
-        )
-        iterations = 0
     params = [(k, j) for k, t_ in enumerate(terms) for j in range(3) if t_.estimate[j]]
     if not params:
         raise InvalidRequest.at(
