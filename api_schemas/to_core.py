@@ -91,14 +91,17 @@ def output_grid(t_end_s: float, step_s: float, max_points: int) -> FloatArray:
         The grid would have more than ``max_points`` points.
     """
     ratio = t_end_s / step_s
-    too_many = InvalidRequest.at(
-        ("body", "output", "step_s"),
-        f"the grid 0..t_end_s by step_s has about {ratio + 1:.6g} points; "
-        f"at most {max_points} allowed",
-        "too_many_points",
-    )
+
+    def too_many() -> InvalidRequest:
+        return InvalidRequest.at(
+            ("body", "output", "step_s"),
+            f"the grid 0..t_end_s by step_s has about {ratio + 1:.6g} points; "
+            f"at most {max_points} allowed",
+            "too_many_points",
+        )
+
     if not math.isfinite(ratio) or ratio > 2.0 * max_points:
-        raise too_many
+        raise too_many()
     steps = round(ratio)
     # A horizon shorter than one step (by more than round-off of 0) still starts at t = 0.
     ends_on_grid = (steps > 0 or t_end_s == 0.0) and abs(ratio - steps) <= GRID_END_RTOL * max(
@@ -108,7 +111,7 @@ def output_grid(t_end_s: float, step_s: float, max_points: int) -> FloatArray:
         steps = math.floor(ratio)
     points = steps + 1 if ends_on_grid else steps + 2
     if points > max_points:
-        raise too_many
+        raise too_many()
     t = np.arange(points, dtype=np.float64) * step_s
     t[-1] = t_end_s
     return t
