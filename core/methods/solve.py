@@ -13,7 +13,7 @@ from scipy.spatial.transform import Rotation
 
 from core.arrays import FloatArray
 from core.errors import InputError
-from core.methods.analytic.propagation import solve_analytic
+from core.methods.analytic.propagation import check_representation, solve_analytic
 from core.methods.cost import choose_method
 from core.methods.reference import solve_reference
 from core.model.compiled import CompiledModel, compile_model
@@ -94,8 +94,6 @@ METHODS: dict[str, MethodEntry] = {
 """Every method by name, as scipy's ``solve_ivp`` keeps its ``METHODS``: the one list the HTTP
 contract's ``method`` field and :data:`core.types.Method` are checked against (tests)."""
 
-REPRESENTATIONS = ("liouville", "elliptic", "auto")
-
 
 def resolve_method(
     model: PlatformModel, t: FloatArray, method: str, tolerance: float
@@ -136,10 +134,7 @@ def _validate_options(
     max_interval_s: float | None = None,
     representation: str = "liouville",
 ) -> None:
-    if representation not in REPRESENTATIONS:
-        raise InputError(
-            "representation", f"unknown representation {representation!r}; one of {REPRESENTATIONS}"
-        )
+    check_representation(representation)  # any method: an unknown one is an error everywhere
     if not (np.isfinite(tolerance) and 0.0 < tolerance < 1.0):
         raise InputError("tolerance", "must be in (0, 1)")
     if not (np.isfinite(rtol) and 1e-14 <= rtol <= 1e-3):

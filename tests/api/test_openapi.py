@@ -155,3 +155,12 @@ async def test_method_field_offers_exactly_the_core_method_table(document: dict[
     assert set(get_args(annotation)) == set(core.METHODS)
     schema = document["components"]["schemas"]["PredictionRequest"]["properties"]["method"]
     assert set(schema["enum"]) == set(core.METHODS)
+
+
+async def test_representation_field_offers_exactly_the_core_laws(document: dict[str, Any]) -> None:
+    from core.methods.analytic.propagation import REPRESENTATIONS
+
+    annotation = PredictionRequest.model_fields["representation"].annotation
+    assert set(get_args(annotation)) == set(REPRESENTATIONS)
+    schema = document["components"]["schemas"]["PredictionRequest"]["properties"]["representation"]
+    assert set(schema["enum"]) == set(REPRESENTATIONS)

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
+from typing import get_args
 
 import numpy as np
 
@@ -60,7 +61,19 @@ _CHECK_FRACTION = 0.25  # scanning mode: check spacing <= this * tolerance / pac
 _GAP_TURN_RAD = 0.1  # lean mode: passing checks at most this / pace apart
 MAX_INTERVALS = 50_000
 """Work budget of one analytic run: more raises WorkLimitError."""
-_REPRESENTATIONS = ("liouville", "elliptic", "auto")
+REPRESENTATIONS: tuple[Representation, ...] = get_args(Representation)
+"""The analytic method's laws: eq. (8) (``liouville``), eq. (7) (``elliptic``), or ``auto``."""
+
+
+def check_representation(representation: str) -> None:
+    """Refuse a representation the analytic method does not know (``InputError``)."""
+    if representation not in REPRESENTATIONS:
+        raise InputError(
+            "representation",
+            f"unknown representation {representation!r}: expected one of"
+            f" {', '.join(map(repr, REPRESENTATIONS))}",
+            kind="unknown_representation",
+        )
 
 
 def solve_analytic(
@@ -101,12 +114,7 @@ def solve_analytic(
     WorkLimitError
         More than :data:`MAX_INTERVALS` intervals or :data:`MAX_CHECKS_EVALUATED` checks.
     """
-    if representation not in _REPRESENTATIONS:
-        raise InputError(
-            "representation",
-            f"unknown representation {representation!r}: expected one of"
-            f" {', '.join(map(repr, _REPRESENTATIONS))}",
-        )
+    check_representation(representation)
     horizon = float(t_s[-1])
     scan_step = check_step_s if check_step_s else horizon / 100.0
     if not scan_step > 0.0:  # a horizon so short (or 0) that 1 % of it underflows
