@@ -33,6 +33,7 @@ from api_schemas.parse import (
 )
 from api_schemas.units import AccelerationUnit, RateUnit
 from core import EARTH_RATE_RAD_S, QUATERNION_NORM_TOLERANCE
+from core.types import Method, Representation
 
 __all__ = [
     "AccelerationInput",
@@ -328,7 +329,7 @@ class PredictionRequest(StrictModel):
         description="Earth rotation rate, rad/s (WGS-84). W = rate (cos lat, 0, -sin lat) in NED.",
     )
     output: OutputGrid
-    method: Literal["auto", "analytic", "numerical", "picard"] = Field(
+    method: Method = Field(
         "auto",
         description=(
             "auto (default): the cheapest method that meets the tolerance, analytic where it "
@@ -348,7 +349,7 @@ class PredictionRequest(StrictModel):
             "interval. picard and numerical are exact whatever it is."
         ),
     )
-    representation: Literal["liouville", "elliptic", "auto"] = Field(
+    representation: Representation = Field(
         "liouville",
         description=(
             "Analytic method: per-interval law, liouville (eq. 8, elementary), elliptic (eq. 7) "

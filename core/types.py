@@ -39,7 +39,7 @@ __all__ = [
 
 Interpolation = Literal["linear", "cubic", "previous"]
 Representation = Literal["liouville", "elliptic", "auto"]
-Method = Literal["analytic", "numerical", "picard", "auto"]
+Method = Literal["auto", "analytic", "numerical", "picard"]
 """The rows of :data:`core.METHODS`; ``auto`` is resolved first (:func:`core.resolve_method`)."""
 SolverName = Literal["analytic", "numerical", "picard"]
 Branch = Literal["ch", "sh", "sin", "rational", "exponential", "zero", "elliptic"]
