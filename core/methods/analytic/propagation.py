@@ -122,11 +122,13 @@ def solve_analytic(
     # The Earth's turn matters only if the drift depends on the specific force at all.
     earth_pace = problem.rate_rad_s if problem.polynomial.max_power > 0 else 0.0
     max_len = max_interval_s if max_interval_s else math.inf
-    jumps = problem.history.jumps_s
-    jumps = jumps[(jumps > 0.0) & (jumps <= horizon)]
+    jumps_s = problem.history.jumps_s
+    # Plain floats: the loop compares them with t_k once an interval.
+    jumps = jumps_s[(jumps_s > 0.0) & (jumps_s <= horizon)].tolist()
     kinks = problem.history.kinks_s
     kinks = kinks[(kinks > 0.0) & (kinks < horizon)]
     stepped = problem.history.kind == "previous"
+    check_turn = _CHECK_FRACTION * max(tolerance, 1e-6)  # axis turn between two checks, rad
     order = 2 if representation == "liouville" else 3
     forced = 0
     budget = _Budget()
@@ -164,7 +166,7 @@ def solve_analytic(
         pace = earth_pace + law.turn_rate
         step = scan_step
         if not check_step_s and pace > 0.0:
-            step = min(step, _CHECK_FRACTION * max(tolerance, 1e-6) / pace)
+            step = min(step, check_turn / pace)
         # The shortest step taken where the miss fails at once; at least one ulp of t_k so
         # that the run always moves on.
         min_len = max(step / _REFINE_POINTS**2, math.nextafter(t_k, math.inf) - t_k)
@@ -172,10 +174,10 @@ def solve_analytic(
         t_end, reason = min(horizon, t_k + max_len), "end"
         if t_k + max_len < horizon:
             reason = "max_length"
-        while j_next < jumps.size and jumps[j_next] <= t_k:
+        while j_next < len(jumps) and jumps[j_next] <= t_k:
             j_next += 1
-        if j_next < jumps.size and float(jumps[j_next]) <= t_end:
-            t_end, reason = float(jumps[j_next]), "discontinuity"
+        if j_next < len(jumps) and jumps[j_next] <= t_end:
+            t_end, reason = jumps[j_next], "discontinuity"
         tau_sing = law.tau_singular
         if math.isfinite(tau_sing) and t_k + _SINGULARITY_MARGIN * tau_sing < t_end:
             t_end, reason = t_k + _SINGULARITY_MARGIN * tau_sing, "singularity"
