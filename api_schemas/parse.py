@@ -36,6 +36,8 @@ __all__ = [
     "refuse_too_long",
     "INLINE_TAG",
     "STORED_TAG",
+    "PRESET_TAG",
+    "TUMBLE_TAG",
 ]
 
 
@@ -89,18 +91,23 @@ Numbers = Annotated[list[float], WrapValidator(_numbers_fast)]
 """A list of finite numbers (JSON array); held as a float64 array when long."""
 
 
-# The tags of the two forms of a prediction's ``acceleration`` (``api_schemas.request``'s
-# ``AccelerationInput``); pydantic puts them in error locations, parse_document takes them out.
+# The tags of the forms of the contract's tagged unions: an ``acceleration`` (samples inline, or a
+# stored history's id: ``api_schemas.request.AccelerationInput``) and a test plan's ``positions``
+# (a preset's name, or a tumble). pydantic puts them in error locations; parse_document takes
+# them out, so that a path names the request's fields only.
 INLINE_TAG, STORED_TAG = "inline", "stored"
+PRESET_TAG, TUMBLE_TAG = "preset", "tumbling"  # not "tumble": that is the field inside
+_UNION_TAGS = {"acceleration": (INLINE_TAG, STORED_TAG), "positions": (PRESET_TAG, TUMBLE_TAG)}
 
 
 def _untagged(loc: tuple[str | int, ...]) -> tuple[str | int, ...]:
-    """The error location without the union tag pydantic puts after ``acceleration`` (of a
-    prediction, or of an identification's experiment)."""
-    for i in range(len(loc) - 1):
-        if loc[i] == "acceleration" and loc[i + 1] in (INLINE_TAG, STORED_TAG):
-            return (*loc[: i + 1], *loc[i + 2 :])
-    return loc
+    """The error location without the union tags pydantic puts after a tagged union's field."""
+    out: list[str | int] = []
+    for part in loc:
+        if out and isinstance(part, str) and part in _UNION_TAGS.get(str(out[-1]), ()):
+            continue
+        out.append(part)
+    return tuple(out)
 
 
 # Arrays of plain numbers (no strings, objects or nested arrays inside): what a large body is

@@ -19,7 +19,7 @@ from pydantic import (
 
 import core
 from api_schemas.limits import Limits
-from api_schemas.parse import StrictModel, parse_document
+from api_schemas.parse import PRESET_TAG, TUMBLE_TAG, StrictModel, parse_document
 from api_schemas.request import (
     AccelerationInput,
     Attitude,
@@ -242,6 +242,18 @@ class Sampling(StrictModel):
     sigma_rad: Sigma
 
 
+def _positions_form(value: Any) -> str:
+    return TUMBLE_TAG if isinstance(value, dict | TumblePositions) else PRESET_TAG
+
+
+PositionsInput = Annotated[
+    Annotated[Literal["six", "twelve", "twentyfour"], Tag(PRESET_TAG)]
+    | Annotated[TumblePositions, Tag(TUMBLE_TAG)],
+    Discriminator(_positions_form),
+]
+"""A preset's name, or a tumble; tagged so that an error names one form, not both."""
+
+
 class TestPlanRequest(_Common):
     """A test before bench time: which coefficients it will determine, and how well.
 
@@ -252,7 +264,7 @@ class TestPlanRequest(_Common):
     as ``sampling`` says. ``experiments`` adds planned runs of its own (a rate table...).
     """
 
-    positions: Literal["six", "twelve", "twentyfour"] | TumblePositions | None = Field(
+    positions: PositionsInput | None = Field(
         None, description="A ready-made position set (see the description of the request)."
     )
     sampling: Sampling | None = Field(None, description="Sampling of every ready-made position.")

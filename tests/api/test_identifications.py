@@ -373,3 +373,27 @@ async def test_an_experiment_names_an_uploaded_history_by_id(api: httpx.AsyncCli
     unknown = await api.post("/v1/test-plans", json=plan({"history_id": "history-" + "0" * 64}))
     assert unknown.status_code == 422
     assert unknown.json()["errors"][0]["loc"][-1] == "history_id"
+
+
+@pytest.mark.parametrize(
+    ("positions", "loc"),
+    [
+        ("bogus", ["body", "positions"]),
+        (5, ["body", "positions"]),
+        ({"tumble": {"axis": "q"}}, ["body", "positions", "tumble", "axis"]),
+    ],
+)
+async def test_a_bad_position_set_is_one_error_at_its_path(
+    api: httpx.AsyncClient, positions: Any, loc: list[Any]
+) -> None:
+    """positions is a tagged union (a preset's name, or a tumble): one error, at the request's
+    path, with no pydantic branch names in it."""
+    req = {
+        "site": {"latitude_deg": 47.23},
+        "model": {"rate_unit": "deg/h", "acceleration_unit": "g", "terms": [{"powers": [0, 0, 0]}]},
+        "positions": positions,
+        "sampling": {"t_end_s": 600.0, "step_s": 60.0, "sigma_rad": SIGMA},
+    }
+    response = await api.post("/v1/test-plans", json=req)
+    assert response.status_code == 422
+    assert [e["loc"] for e in response.json()["errors"]] == [loc]
