@@ -8,7 +8,6 @@ requests merged onto the base, JSON merge patch) or ``monte_carlo`` (coefficient
 
 from __future__ import annotations
 
-import re
 from typing import Any, Literal
 
 from pydantic import BaseModel, Field, model_validator
@@ -37,7 +36,6 @@ TERMINAL_STATUSES: frozenset[str] = frozenset({"succeeded", "failed", "cancelled
 
 PATH_PATTERN = r"^[A-Za-z_][A-Za-z0-9_]*(\.([A-Za-z_][A-Za-z0-9_]*|[0-9]+))*$"
 """A dotted path into a prediction request: names, and list indices as integers."""
-_PATH = re.compile(PATH_PATTERN)
 
 
 class JobRequest(StrictModel):
@@ -174,7 +172,3 @@ class SweepResult(BaseModel):
         None,
         description="Monte Carlo: per series, mean and percentiles (p5, p50...) at each time.",
     )
-
-
-def valid_path(path: str) -> bool:
-    return _PATH.fullmatch(path) is not None

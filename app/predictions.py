@@ -58,10 +58,6 @@ class ServedPrediction:
     stored: bool | None = None
     """When computed, whether the cache kept it (``None`` on a hit)."""
 
-    @property
-    def cache_hit(self) -> bool:
-        return self.layer is not None
-
 
 BODY_KEYS_REMEMBERED = 4096
 """Digests of recent inline bodies and their keys, kept so that a repeated request skips the

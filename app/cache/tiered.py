@@ -68,10 +68,6 @@ class SharedByteCache(ByteCache, Protocol):
     @property
     def available(self) -> bool: ...
 
-    def accepts(self, size: int) -> bool:
-        """Whether a value of ``size`` bytes is within this layer's bound (if it answers)."""
-        ...
-
     async def ping(self) -> bool: ...
 
     async def close(self) -> None: ...
@@ -148,11 +144,6 @@ class TieredCache:
             return None
         await self._put_memory(key, value)
         return CacheHit(value, "redis")
-
-    def would_store(self, size: int) -> bool:
-        """Whether a result of ``size`` bytes is within the bound of some layer (the shared one
-        may still fail to store it: ``put`` tells)."""
-        return self.memory.accepts(size) or (self.shared is not None and self.shared.accepts(size))
 
     async def put(self, key: str, value: bytes) -> bool:
         """Store in every layer that takes it; whether any did (a later lookup can hit)."""

@@ -218,7 +218,6 @@ async def test_no_single_entry_takes_more_than_an_eighth_of_the_lru() -> None:
 
 async def test_tiered_put_says_whether_any_layer_stored() -> None:
     tiered = TieredCache(LruByteCache(800))
-    assert tiered.would_store(100) and not tiered.would_store(101)
     assert await tiered.put("a", bytes(100)) is True
     assert await tiered.put("b", bytes(101)) is False
     assert (await tiered.lookup("a")) is not None and (await tiered.lookup("b")) is None
