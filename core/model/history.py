@@ -77,11 +77,6 @@ class History:
         between two of its jumps, so that a segment ending at a jump sees its left limit."""
         return History("static", np.empty(0), self(t)[:1].copy())
 
-    def covers(self, t_min: float, t_max: float) -> bool:
-        if self.kind == "static":
-            return True
-        return bool(self.t_s[0] <= t_min and t_max <= self.t_s[-1])
-
     def __call__(self, t: ArrayLike) -> FloatArray:
         """``A(t)``, shape (len(t), 3), m/s^2; at a jump the value after it."""
         t = np.atleast_1d(np.asarray(t, dtype=float))

@@ -268,15 +268,6 @@ def _series_mul(p: list[float], q: list[float]) -> list[float]:
     return [sum(p[i] * q[k - i] for i in range(k + 1)) for k in range(n)]
 
 
-def _series_powers(s: list[float], top: int) -> list[list[float]]:
-    """``s^0 .. s^top`` as truncated series."""
-    one = [1.0] + [0.0] * (len(s) - 1)
-    out = [one]
-    for _ in range(top):
-        out.append(_series_mul(out[-1], s))
-    return out
-
-
 def compose_jet(d: list[FloatArray], f_jet: FloatArray) -> FloatArray:
     """Taylor coefficients of ``P(f(t))`` from ``P``'s expansion ``d`` at ``f_jet[0]``.
 

@@ -79,15 +79,6 @@ def _mat_t_vec(m: tuple[float, ...], v: Vec) -> Vec:
     )
 
 
-def _mat_skew(m: tuple[float, ...], w: Vec) -> tuple[float, ...]:
-    """``M [w x]`` for a row-major 3x3 ``m``: row ``r`` of ``M`` becomes ``r x w``."""
-    out: list[float] = []
-    for i in (0, 3, 6):
-        r = (m[i], m[i + 1], m[i + 2])
-        out.extend(_cross(r, w))
-    return tuple(out)
-
-
 class _Model:
     """What every interval of one run shares, in plain floats."""
 
