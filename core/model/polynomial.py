@@ -262,12 +262,6 @@ def _conv(p: list[float], q: list[float], n: int) -> float:
     return acc
 
 
-def _series_mul(p: list[float], q: list[float]) -> list[float]:
-    """Truncated product of two Taylor series of equal length."""
-    n = len(p)
-    return [sum(p[i] * q[k - i] for i in range(k + 1)) for k in range(n)]
-
-
 def compose_jet(d: list[FloatArray], f_jet: FloatArray) -> FloatArray:
     """Taylor coefficients of ``P(f(t))`` from ``P``'s expansion ``d`` at ``f_jet[0]``.
 
