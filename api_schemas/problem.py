@@ -22,8 +22,9 @@ PROBLEM_TYPES: dict[str, str] = {
     "too-many-connections": "urn:gyrodrift:problem:too-many-connections",
     "bad-request": "urn:gyrodrift:problem:bad-request",
 }
-"""Every problem type the service sends, by name (``type`` is the URN; ``about:blank`` only for
-a plain 404/405/304-like answer with nothing more to say)."""
+"""Every problem type the service sends, by name (``type`` is the URN). ``about:blank`` is used
+where the status says it all: 404, 405, 409, and the 500s and 503s that carry no more than their
+status (an unexpected error, a stopped pool, an unavailable job store)."""
 
 
 class ProblemFieldError(BaseModel):

@@ -8,7 +8,7 @@ and the model's own preconditions (time order, coverage, the quaternion's norm) 
 
 from __future__ import annotations
 
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, Literal, get_args
 
 from pydantic import (
     Discriminator,
@@ -250,14 +250,7 @@ OutputSeries = Literal[
     "drift_angle_rad",
     "intervals",
 ]
-OUTPUT_SERIES: tuple[str, ...] = (
-    "nu_rad_s",
-    "omega_platform_rad_s",
-    "omega_inertial_rad_s",
-    "rotation_angle_rad",
-    "drift_angle_rad",
-    "intervals",
-)
+OUTPUT_SERIES: tuple[str, ...] = get_args(OutputSeries)
 """What ``output.include`` may name: the document's series and its interval table."""
 
 
@@ -356,7 +349,13 @@ class PredictionRequest(StrictModel):
             "or auto (chosen per interval)."
         ),
     )
-    compare: bool = Field(False, description="Also run the other method and report the comparison.")
+    compare: bool = Field(
+        False,
+        description=(
+            "Also run the numerical reference (DOP853) on the same grid and report the comparison: "
+            "deviations, wall times and peak memory of both."
+        ),
+    )
 
 
 def parse_prediction_request(body: bytes, limits: Limits) -> PredictionRequest:
