@@ -20,11 +20,11 @@ from typing import Any, Literal
 import numpy as np
 import orjson
 
+from api_schemas.units import RateUnit
 from core.arrays import FloatArray
 
 __all__ = [
     "AngleUnit",
-    "RateUnit",
     "DisplayUnits",
     "ANGLE_FACTORS",
     "RATE_FACTORS",
@@ -35,7 +35,7 @@ __all__ = [
 ]
 
 AngleUnit = Literal["rad", "deg", "arcmin", "arcsec"]
-RateUnit = Literal["rad/s", "deg/h"]
+"""Display units of angles (the request's rate units are ``api_schemas.units.RateUnit``)."""
 CSV_MEDIA_TYPE = "text/csv"
 
 ANGLE_FACTORS: dict[str, float] = {
@@ -49,8 +49,8 @@ RATE_FACTORS: dict[str, float] = {
     "rad/s": 1.0,
     "deg/h": 180.0 * 3600.0 / math.pi,
 }
-"""Display unit per rad/s."""
-_SUFFIX = {"rad": "rad", "deg": "deg", "arcmin": "arcmin", "arcsec": "arcsec"}
+"""Display unit per rad/s (the inverse of ``api_schemas.units.RAD_S_PER_RATE_UNIT``, written as
+the exact product so that deg/h columns are the SI values times one rounded factor)."""
 _RATE_SUFFIX = {"rad/s": "rad_s", "deg/h": "deg_h"}
 
 
@@ -71,7 +71,7 @@ class DisplayUnits:
 
     @property
     def angle_suffix(self) -> str:
-        return _SUFFIX[self.angle]
+        return self.angle  # the unit names are valid column suffixes as they are
 
     @property
     def rate_suffix(self) -> str:
