@@ -25,6 +25,7 @@ from core.arrays import FloatArray
 
 __all__ = [
     "AngleUnit",
+    "RateUnit",  # re-exported: the routes take display units from here
     "DisplayUnits",
     "ANGLE_FACTORS",
     "RATE_FACTORS",
