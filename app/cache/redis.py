@@ -52,13 +52,12 @@ class CircuitBreaker:
     call (the probe) goes through, and its outcome closes the breaker or reopens it for twice as
     long (at most ``max_retry_s``, by default 8 ``retry_s``).
 
-    Hand-written (40 lines) rather than pybreaker or purgatory: what the cache needs is a ticket
-    handed out before the call (``call`` or ``probe``, so that exactly one request probes an
-    open breaker while the others skip Redis at once, without awaiting anything), only
-    connection faults counted (a bad entry is not an outage), exponential back-off of the open
-    time, and ``/readyz`` acting as the probe. pybreaker is synchronous and counts every
-    exception; purgatory's async breaker has no probe ticket and keeps its state behind an
-    ``async with`` per call, which would put an await in every cache lookup's fast path.
+    Hand-written (about 40 lines) rather than pybreaker or purgatory, for what they do not do:
+    a ticket handed out before the call (``call`` or ``probe``: exactly one request probes an
+    open breaker while the others skip Redis at once, with no await on that path), an open time
+    that doubles on each failed probe (both libraries reopen for a fixed time), and ``/readyz``
+    taking the probe ticket. pybreaker is synchronous; purgatory's asynchronous breaker is
+    entered with ``async with await factory.get_breaker(name)``, an await on every cache call.
     """
 
     def __init__(
