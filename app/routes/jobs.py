@@ -17,13 +17,12 @@ from starlette.responses import Response, StreamingResponse
 
 from api_schemas import PROBLEM_MEDIA_TYPE
 from api_schemas.jobs import TERMINAL_STATUSES, Job, JobRequest, SweepRequest, SweepResult
-from app.http.body import read_limited_body
+from app.http.body import check_json_body_headers, read_limited_body
 from app.http.errors import ProblemException
 from app.http.security import require_api_key
 from app.jobs.service import JobGone, JobService
 from app.jobs.sweep import sweep_csv
 from app.render.csv_format import CSV_MEDIA_TYPE, wants_csv
-from app.routes.predictions import check_json_body_headers
 
 __all__ = ["router", "get_jobs", "install_openapi"]
 
@@ -116,8 +115,17 @@ async def _doc(jobs: JobService, job_id: str) -> dict[str, Any]:
 )
 async def submit_job(request: Request, jobs: JobsDep) -> Response:
     """Run a prediction, an identification or a sweep in the background; poll its document."""
+    content_types = request.headers.getlist("content-type")
+    if len(content_types) > 1:
+        raise ProblemException(
+            415,
+            "Unsupported Media Type",
+            "send one Content-Type, application/json",
+            problem="unsupported-media-type",
+        )
+    encodings = request.headers.getlist("content-encoding")
     check_json_body_headers(
-        request.headers.get("content-type"), request.headers.get("content-encoding")
+        content_types[0] if content_types else None, ",".join(encodings) if encodings else None
     )
     service = jobs.predictions
     body = await read_limited_body(
