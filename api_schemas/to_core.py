@@ -24,6 +24,7 @@ from api_schemas.request import (
     AccelerationHistory,
     Attitude,
     PredictionRequest,
+    Site,
     StoredAccelerationHistory,
 )
 from api_schemas.units import M_S2_PER_ACCELERATION_UNIT, RAD_S_PER_RATE_UNIT
@@ -37,6 +38,10 @@ __all__ = [
     "GRID_END_RTOL",
     "history_to_core",
     "attitude_to_core",
+    "refuse_duplicate_powers",
+    "coefficient_unit",
+    "site_to_core",
+    "gravity_or_normal",
 ]
 
 MAX_HISTORY_TIME_S = 1.0e9
@@ -171,24 +176,48 @@ def attitude_to_core(att: Attitude, loc: tuple[str | int, ...], notes: list[str]
     return np.asarray(core.dcm_from_ypr(float(yaw), float(pitch), float(roll)), dtype=np.float64)
 
 
-def _drift(req: PredictionRequest) -> core.DriftPolynomial:
-    drift = req.drift
+def refuse_duplicate_powers(powers: list[list[int]], loc: tuple[str | int, ...]) -> None:
+    """A monomial given twice among the terms at ``loc`` is refused at the second one."""
     seen: dict[tuple[int, ...], int] = {}
-    for k, term in enumerate(drift.terms):
-        powers = tuple(term.powers)
-        if powers in seen:
+    for k, term_powers in enumerate(powers):
+        key = tuple(term_powers)
+        if key in seen:
             raise InvalidRequest.at(
-                ("body", "drift", "terms", k, "powers"),
-                f"powers {list(powers)} already given in term {seen[powers]}",
+                (*loc, k, "powers"),
+                f"powers {list(key)} already given in term {seen[key]}",
                 "duplicate_powers",
             )
-        seen[powers] = k
+        seen[key] = k
+
+
+def coefficient_unit(rate_unit: str, acceleration_unit: str, order: int) -> float:
+    """SI value of one unit of a term's coefficient: (rad/s per rate unit) / (m/s^2 per
+    acceleration unit) ** the term's total order."""
+    accel = M_S2_PER_ACCELERATION_UNIT[acceleration_unit]
+    return RAD_S_PER_RATE_UNIT[rate_unit] / accel**order
+
+
+def site_to_core(site: Site) -> core.GeodeticSite:
+    return core.GeodeticSite(latitude_rad=math.radians(site.latitude_deg), height_m=site.height_m)
+
+
+def gravity_or_normal(gravity_m_s2: float | None, site: core.GeodeticSite) -> float:
+    """The gravity given, or WGS-84 normal gravity at the site."""
+    if gravity_m_s2 is not None:
+        return gravity_m_s2
+    return float(core.normal_gravity(site.latitude_rad, site.height_m))
+
+
+def _drift(req: PredictionRequest) -> core.DriftPolynomial:
+    drift = req.drift
+    refuse_duplicate_powers([t.powers for t in drift.terms], ("body", "drift", "terms"))
     powers_arr = np.array([t.powers for t in drift.terms], dtype=np.int64)
-    order = powers_arr.sum(axis=1)
-    rate = RAD_S_PER_RATE_UNIT[drift.rate_unit]
-    accel = M_S2_PER_ACCELERATION_UNIT[drift.acceleration_unit]
+    units = [
+        coefficient_unit(drift.rate_unit, drift.acceleration_unit, int(n))
+        for n in powers_arr.sum(axis=1)
+    ]
     coefficients = np.array([t.coefficients for t in drift.terms], dtype=np.float64)
-    coefficients *= (rate / accel ** order.astype(np.float64))[:, None]
+    coefficients *= np.asarray(units)[:, None]
     # A canonical term order, so that the same polynomial written in another order shares a key.
     idx = np.lexsort(powers_arr.T[::-1])
     return core.DriftPolynomial(powers=powers_arr[idx], coefficients=coefficients[idx])
@@ -293,16 +322,8 @@ def to_core_request(req: PredictionRequest, limits: Limits) -> CoreRequest:
     t_out = _output_times(req, limits)
     drift = _drift(req)
     history = _history(req, t_out)
-    site = core.GeodeticSite(
-        latitude_rad=math.radians(req.site.latitude_deg), height_m=req.site.height_m
-    )
-    gravity: float | None = None
-    if history is None:
-        gravity = (
-            req.gravity_m_s2
-            if req.gravity_m_s2 is not None
-            else float(core.normal_gravity(site.latitude_rad, site.height_m))
-        )
+    site = site_to_core(req.site)
+    gravity = gravity_or_normal(req.gravity_m_s2, site) if history is None else None
     _check_rotation(drift, history, gravity, float(t_out[-1]), limits.max_rotation_rad)
     model = core.PlatformModel(
         site=site,

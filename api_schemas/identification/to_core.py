@@ -25,8 +25,15 @@ from api_schemas.identification.request import (
     _Common,
 )
 from api_schemas.limits import Limits
-from api_schemas.to_core import attitude_to_core, history_to_core, output_grid
-from api_schemas.units import M_S2_PER_ACCELERATION_UNIT, RAD_S_PER_RATE_UNIT
+from api_schemas.to_core import (
+    attitude_to_core,
+    coefficient_unit,
+    gravity_or_normal,
+    history_to_core,
+    output_grid,
+    refuse_duplicate_powers,
+    site_to_core,
+)
 from core import identify as ci
 from core.arrays import BoolArray, FloatArray
 
@@ -79,22 +86,13 @@ def _terms(
         raise InvalidRequest.at(
             ("body", "model", "terms"), f"at most {limits.max_terms} terms allowed", "too_long"
         )
-    rate = RAD_S_PER_RATE_UNIT[model.rate_unit]
-    accel = M_S2_PER_ACCELERATION_UNIT[model.acceleration_unit]
-    seen: dict[tuple[int, ...], int] = {}
+    refuse_duplicate_powers([t.powers for t in model.terms], ("body", "model", "terms"))
     out = []
     units = []
     fixed = []
     for k, term in enumerate(model.terms):
         loc = ("body", "model", "terms", k)
         powers = tuple(term.powers)
-        if powers in seen:
-            raise InvalidRequest.at(
-                (*loc, "powers"),
-                f"powers {list(powers)} already given in term {seen[powers]}",
-                "duplicate_powers",
-            )
-        seen[powers] = k
         order = sum(powers)
         if order > limits.max_polynomial_order:
             raise InvalidRequest.at(
@@ -110,7 +108,7 @@ def _terms(
             raise InvalidRequest.at(
                 (*loc, "axes"), "a fixed term estimates no axis", "fixed_with_axes"
             )
-        unit = rate / accel**order
+        unit = coefficient_unit(model.rate_unit, model.acceleration_unit, order)
         axes = set(_AXES if term.axes is None else term.axes)
         estimate = (False, False, False) if term.fixed else tuple(a in axes for a in _AXES)
         coefs = (
@@ -125,15 +123,8 @@ def _terms(
 
 
 def _site_and_gravity(req: _Common) -> tuple[core.GeodeticSite, float]:
-    site = core.GeodeticSite(
-        latitude_rad=math.radians(req.site.latitude_deg), height_m=req.site.height_m
-    )
-    g = (
-        req.gravity_m_s2
-        if req.gravity_m_s2 is not None
-        else float(core.normal_gravity(site.latitude_rad, site.height_m))
-    )
-    return site, g
+    site = site_to_core(req.site)
+    return site, gravity_or_normal(req.gravity_m_s2, site)
 
 
 def _cost(experiments: tuple[ci.BenchExperiment, ...], parameters: int, iterations: int) -> float:
