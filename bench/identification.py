@@ -33,7 +33,7 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
 import core  # noqa: E402
-from api_schemas.identification import _ypr_deg  # noqa: E402
+from api_schemas.identification import ypr_deg  # noqa: E402
 from core import identify as ci  # noqa: E402
 
 DEG_H = math.pi / 180.0 / 3600.0
@@ -62,7 +62,7 @@ def request(runs: list[tuple[str, np.ndarray, np.ndarray]], seed: int) -> dict[s
     rng = np.random.default_rng(seed)
     experiments = []
     for name, c, phi in runs:
-        y, p, r = _ypr_deg(c)
+        y, p, r = ypr_deg(c)
         noisy = phi + rng.normal(0.0, SIGMA, phi.shape)
         experiments.append(
             {

@@ -44,6 +44,7 @@ from core.model.frames import (
     dcm_from_ypr,
     quaternion_from_dcm,
     rotvec_from_dcm,
+    ypr_from_dcm,
 )
 from core.model.history import MAX_SPECIFIC_FORCE_M_S2, check_history
 from core.model.inputs import check_inputs, check_output_times
@@ -79,6 +80,7 @@ __all__ = [
     "dcm_from_quaternion",
     "QUATERNION_NORM_TOLERANCE",
     "dcm_from_ypr",
+    "ypr_from_dcm",
     "quaternion_from_dcm",
     "rotvec_from_dcm",
     "predict",

@@ -12,10 +12,10 @@ key) -> ``core.identify`` -> :func:`encode_identification` / :func:`encode_test_
 """
 
 from api_schemas.identification.encode import (
-    _ypr_deg,
     encode_identification,
     encode_test_plan,
     is_identification_document,
+    ypr_deg,
 )
 from api_schemas.identification.request import (
     IDENTIFICATION_VERSION,
@@ -48,5 +48,5 @@ __all__ = [
     "identification_invalid_request",
     "is_identification_document",
     # Private, but imported by tests/api/test_identifications.py and bench/identification.py.
-    "_ypr_deg",
+    "ypr_deg",
 ]

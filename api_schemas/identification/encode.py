@@ -165,17 +165,10 @@ def encode_identification(req: CoreIdentification, fit: ci.IdentificationResult)
     return orjson.dumps(doc)
 
 
-def _ypr_deg(c: FloatArray) -> tuple[float, float, float]:
-    """Yaw, pitch, roll (deg) of ``C_np = Rz(yaw) Ry(pitch) Rx(roll)``; at pitch +-90 deg (gimbal
-    lock) yaw is 0 and ``C = Ry(pitch) Rx(roll)``, whose row 1 is ``(0, cos r, -sin r)``."""
-    s20 = max(-1.0, min(1.0, float(c[2, 0])))
-    pitch = math.asin(-s20)
-    if abs(s20) > 1.0 - 1e-12:
-        yaw, roll = 0.0, math.atan2(-float(c[1, 2]), float(c[1, 1]))
-    else:
-        yaw = math.atan2(float(c[1, 0]), float(c[0, 0]))
-        roll = math.atan2(float(c[2, 1]), float(c[2, 2]))
-    y, p, r = (round(math.degrees(a), 12) + 0.0 for a in (yaw, pitch, roll))
+def ypr_deg(c: FloatArray) -> tuple[float, float, float]:
+    """Yaw, pitch, roll of ``C_np`` in degrees as the documents give them
+    (:func:`core.ypr_from_dcm`, rounded to 1e-12 deg so that a position's 90 reads 90)."""
+    y, p, r = (round(math.degrees(a), 12) + 0.0 for a in core.ypr_from_dcm(c))
     return y, p, r
 
 
@@ -185,7 +178,7 @@ def encode_test_plan(req: CoreIdentification, plan: ci.TestPlanResult) -> bytes:
     coefs = np.array([t.coefficients for t in req.problem.terms])
     positions = []
     for name, c in req.positions:
-        yaw, pitch, roll = _ypr_deg(c)
+        yaw, pitch, roll = ypr_deg(c)
         positions.append({"name": name, "yaw_deg": yaw, "pitch_deg": pitch, "roll_deg": roll})
     doc = {
         "kind": "test_plan",

@@ -12,6 +12,8 @@ arithmetic.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike
 from scipy.spatial.transform import Rotation
@@ -21,6 +23,7 @@ from core.errors import InputError
 
 __all__ = [
     "dcm_from_ypr",
+    "ypr_from_dcm",
     "dcm_from_quaternion",
     "QUATERNION_NORM_TOLERANCE",
     "quaternion_from_dcm",
@@ -52,6 +55,27 @@ def dcm_from_ypr(yaw_rad: float, pitch_rad: float, roll_rad: float) -> FloatArra
     ry = np.array([[cp, 0.0, sp], [0.0, 1.0, 0.0], [-sp, 0.0, cp]])
     rx = np.array([[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]])
     return np.asarray(rz @ ry @ rx)
+
+
+def ypr_from_dcm(c: ArrayLike) -> tuple[float, float, float]:
+    """Yaw, pitch, roll (rad) of ``C_np = Rz(yaw) Ry(pitch) Rx(roll)``: the inverse of
+    :func:`dcm_from_ypr`, pitch in ``[-pi/2, pi/2]``.
+
+    At pitch +-90 deg (gimbal lock) only yaw - roll (or yaw + roll) is defined: yaw is taken as
+    0, so ``C = Ry(pitch) Rx(roll)``, whose row 1 is ``(0, cos r, -sin r)``. Hand-written rather
+    than ``Rotation.as_euler("ZYX")``, which at gimbal lock zeroes the third angle (roll) and
+    warns: a bench position "x up" reads better as yaw 0 and a roll.
+    """
+    m = np.asarray(c, dtype=float)
+    s20 = max(-1.0, min(1.0, float(m[2, 0])))
+    pitch = math.asin(-s20)
+    if abs(s20) > 1.0 - 1e-12:
+        return 0.0, pitch, math.atan2(-float(m[1, 2]), float(m[1, 1]))
+    return (
+        math.atan2(float(m[1, 0]), float(m[0, 0])),
+        pitch,
+        math.atan2(float(m[2, 1]), float(m[2, 2])),
+    )
 
 
 QUATERNION_NORM_TOLERANCE = 1e-3

@@ -21,9 +21,9 @@ G0 = core.STANDARD_GRAVITY_M_S2
 
 
 def _ypr(c: np.ndarray) -> dict[str, float]:
-    from api_schemas.identification import _ypr_deg
+    from api_schemas.identification import ypr_deg
 
-    y, p, r = _ypr_deg(c)
+    y, p, r = ypr_deg(c)
     return {"yaw_deg": y, "pitch_deg": p, "roll_deg": r}
 
 
