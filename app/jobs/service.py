@@ -24,11 +24,13 @@ from typing import Any, TypeVar
 
 import anyio.to_thread
 import orjson
-from pydantic import ValidationError
 
 from api_schemas import FieldError, InvalidRequest, Limits
 from api_schemas.jobs import TERMINAL_STATUSES, JobKind, JobRequest
+from api_schemas.parse import parse_document
 from app.compute import tasks
+from app.histories import resolve_history_ids
+from app.http.body import ReceivedBody
 from app.jobs import work
 from app.jobs.engine import CHUNK_TASK, QUEUE, SINGLE_TASK, make_celery, task_id
 from app.jobs.store import JobStore, MemoryJobStore, RedisJobStore
@@ -244,15 +246,14 @@ class JobService:
     # -- submit ---------------------------------------------------------------------------
 
     async def submit(self, body: bytes) -> tuple[str, dict[str, Any]]:
-        try:
-            raw = orjson.loads(body)
-        except orjson.JSONDecodeError as exc:
-            raise InvalidRequest.at(("body",), f"invalid JSON: {exc}", "json_invalid") from None
-        try:
-            job_request = JobRequest.model_validate(raw)
-        except ValidationError as exc:
-            raise InvalidRequest.from_validation_error(exc) from None
-        kind, request = job_request.kind, job_request.request
+        """Parse a ``JobRequest`` body as every POST is parsed (``parse_document``: keys given
+        twice refused, the service's limits), write the held histories it names by id inline,
+        store the job and enqueue its work."""
+        job_request = await self.predictions.pool.run_in_thread(
+            parse_document, body, JobRequest, self.limits
+        )
+        kind = job_request.kind
+        request = await self._inline_histories(kind, job_request.request)
         canonical = {"v": JOB_ID_VERSION, "kind": kind, "request": request}
         job_id = hashlib.sha256(orjson.dumps(canonical, option=orjson.OPT_SORT_KEYS)).hexdigest()
         existing = await self._call(self.store.get, job_id)
@@ -288,6 +289,33 @@ class JobService:
         if job is None:
             raise JobGone(job_id)
         return job_id, job_document(job_id, job)
+
+    async def _inline_histories(self, kind: JobKind, request: dict[str, Any]) -> dict[str, Any]:
+        """The request with every ``acceleration.history_id`` naming a held history replaced by
+        its samples, as ``POST /v1/predictions`` and ``/v1/identifications`` do: a prediction's
+        or an identification's request; a sweep's ``base`` and each of its ``cases`` (merge
+        patches, resolved before they are merged). Ids not held are left for validation to
+        refuse at their field (``unknown_history``)."""
+        if kind != "sweep":
+            return await self._inline(request)
+        out = dict(request)
+        if isinstance(out.get("base"), dict):
+            out["base"] = await self._inline(out["base"])
+        cases = out.get("cases")
+        if isinstance(cases, list):
+            out["cases"] = [await self._inline(c) if isinstance(c, dict) else c for c in cases]
+        return out
+
+    async def _inline(self, tree: dict[str, Any]) -> dict[str, Any]:
+        data = orjson.dumps(tree)
+        received = ReceivedBody(len(data), data=data)
+        resolved = await resolve_history_ids(
+            self.predictions.cache, self.predictions.pool, received
+        )
+        if resolved is received or resolved.data is None:
+            return tree
+        inlined: dict[str, Any] = orjson.loads(resolved.data)
+        return inlined
 
     def _validate_single(self, kind: JobKind, request: dict[str, Any]) -> None:
         body = orjson.dumps(request)

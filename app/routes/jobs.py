@@ -115,8 +115,17 @@ async def _doc(jobs: JobService, job_id: str) -> dict[str, Any]:
 )
 async def submit_job(request: Request, jobs: JobsDep) -> Response:
     """Run a prediction, an identification or a sweep in the background; poll its document."""
+    content_types = request.headers.getlist("content-type")
+    if len(content_types) > 1:
+        raise ProblemException(
+            415,
+            "Unsupported Media Type",
+            "send one Content-Type, application/json",
+            problem="unsupported-media-type",
+        )
+    encodings = request.headers.getlist("content-encoding")
     check_json_body_headers(
-        request.headers.get("content-type"), request.headers.get("content-encoding")
+        content_types[0] if content_types else None, ",".join(encodings) if encodings else None
     )
     service = jobs.predictions
     body = await read_limited_body(

@@ -345,3 +345,92 @@ def test_an_identifications_covariance_is_taken_into_the_bases_units() -> None:
         covariance, parameters, found, {"rate_unit": "deg/h", "acceleration_unit": "g"}
     )
     assert same == covariance
+
+
+# -- the body path shared with POST /v1/predictions (review findings) ------------------------
+
+_T = np.linspace(0.0, 1000.0, 201)
+
+
+def _history_csv() -> str:
+    a_n, a_e, a_d = 0.002 * np.sin(_T / 37.0), -0.0015 * np.cos(_T / 53.0), -1.0 + 0 * _T
+    rows = zip(_T, a_n, a_e, a_d, strict=True)
+    return "t_s,a_n_g,a_e_g,a_d_g\n" + "".join(
+        ",".join(repr(float(v)) for v in row) + "\n" for row in rows
+    )
+
+
+async def _held_history(client: httpx.AsyncClient) -> str:
+    r = await client.post(
+        "/v1/histories", content=_history_csv(), headers={"Content-Type": "text/csv"}
+    )
+    assert r.status_code == 201, r.text
+    history_id: str = r.json()["id"]
+    return history_id
+
+
+async def test_jobs_name_a_held_history_by_id_as_predictions_do(
+    jobs_api: httpx.AsyncClient, base: dict[str, Any]
+) -> None:
+    history_id = await _held_history(jobs_api)
+    by_id = {**base, "acceleration": {"history_id": history_id, "interpolation": "cubic"}}
+    single = await _single(jobs_api, by_id)  # /v1/predictions takes it: 200
+    r = await jobs_api.post("/v1/jobs", json={"kind": "prediction", "request": by_id})
+    assert r.status_code == 202, r.text
+    doc = await _done(jobs_api, r.json()["id"])
+    assert doc["status"] == "succeeded", doc
+    assert (await jobs_api.get(doc["result_url"])).json() == single
+    # A sweep: its base by id, and a case naming the history by id.
+    sweep = {
+        "kind": "sweep",
+        "request": {
+            "base": by_id,
+            "cases": [
+                {},
+                {"acceleration": {"history_id": history_id, "interpolation": "previous"}},
+            ],
+            "report_times_s": [1000.0],
+        },
+    }
+    r = await jobs_api.post("/v1/jobs", json=sweep)
+    assert r.status_code == 202, r.text
+    doc = await _done(jobs_api, r.json()["id"])
+    assert doc["status"] == "succeeded", doc
+    cases = (await jobs_api.get(doc["result_url"])).json()["cases"]
+    _assert_case_equals(cases[0], single, [1000.0])
+    previous = {"history_id": history_id, "interpolation": "previous"}
+    _assert_case_equals(
+        cases[1], await _single(jobs_api, {**base, "acceleration": previous}), [1000.0]
+    )
+    # An id not held: 422 at its field, as for /v1/predictions.
+    unknown = {**base, "acceleration": {"history_id": "0" * 64}}
+    r = await jobs_api.post("/v1/jobs", json={"kind": "prediction", "request": unknown})
+    assert r.status_code == 422, r.text
+    assert r.json()["errors"][0]["loc"] == ["body", "request", "acceleration", "history_id"]
+
+
+async def test_a_key_given_twice_in_a_job_is_refused(
+    jobs_api: httpx.AsyncClient, base: dict[str, Any]
+) -> None:
+    request = orjson.dumps(base).decode()
+    for body in (
+        '{"kind": "prediction", "kind": "sweep", "request": ' + request + "}",
+        '{"kind": "prediction", "request": ' + request[:-1] + ', "method": "auto"}}',
+    ):
+        r = await jobs_api.post(
+            "/v1/jobs", content=body, headers={"Content-Type": "application/json"}
+        )
+        assert r.status_code == 422, r.text
+        assert r.json()["errors"][0]["type"] == "duplicate_key"
+
+
+async def test_two_content_types_are_refused(
+    jobs_api: httpx.AsyncClient, base: dict[str, Any]
+) -> None:
+    body = orjson.dumps({"kind": "prediction", "request": base})
+    headers = [("content-type", "application/json"), ("content-type", "text/plain")]
+    for path in ("/v1/predictions", "/v1/jobs"):
+        content = orjson.dumps(base) if path == "/v1/predictions" else body
+        r = await jobs_api.post(path, content=content, headers=headers)
+        assert r.status_code == 415, (path, r.text)
+        assert r.json()["type"] == "urn:gyrodrift:problem:unsupported-media-type"
