@@ -32,7 +32,7 @@ from api_schemas.identification import (
 )
 from app.cache.tiered import CacheHit, Layer, SingleFlight
 from app.compute.tasks import ComputeFailure
-from app.http.body import ReceivedBody
+from app.http.body import ReceivedBody, body_bytes
 from app.predictions import LOOP_PARSE_BYTES, PredictionService
 from core import identify as ci
 
@@ -109,14 +109,7 @@ class IdentificationService:
     async def _prepare(self, body: ReceivedBody, kind: Kind) -> CoreIdentification:
         pool = self.service.pool
         limits = self.service.limits
-        if body.path is not None:
-            try:
-                data = await pool.run_in_thread(body.path.read_bytes)
-            finally:
-                body.path.unlink(missing_ok=True)
-        else:
-            assert body.data is not None
-            data = body.data
+        data = await body_bytes(body, pool)
         if len(data) <= LOOP_PARSE_BYTES:
             return prepare(data, limits, kind)
         return await pool.run_in_thread(prepare, data, limits, kind)

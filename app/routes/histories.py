@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Annotated, Any
 
 import orjson
@@ -22,10 +21,9 @@ from app.histories import (
     parse_history_csv,
     stored_history,
 )
-from app.http.body import read_limited_body
+from app.http.body import body_bytes, check_body_headers, read_limited_body
 from app.http.errors import ProblemException
 from app.http.security import require_api_key
-from app.predictions import PredictionService
 
 __all__ = ["router", "StoredHistory"]
 
@@ -57,57 +55,6 @@ _REQUEST_BODY = {
     ),
     "content": {"text/csv": {"schema": {"type": "string"}, "example": _EXAMPLE_CSV}},
 }
-
-
-def _check_csv_headers(request: Request) -> None:
-    types = request.headers.getlist("content-type")
-    media = types[0].split(";")[0].strip().lower() if len(types) == 1 else ""
-    charset = next(
-        (
-            part.split("=", 1)[1].strip().strip('"').lower()
-            for part in (types[0].split(";")[1:] if len(types) == 1 else [])
-            if part.strip().lower().startswith("charset=")
-        ),
-        "utf-8",
-    )
-    if (
-        len(types) > 1
-        or (types and media not in ("text/csv", "text/plain", ""))
-        or charset not in ("utf-8", "us-ascii")
-    ):
-        raise ProblemException(
-            415,
-            "Unsupported Media Type",
-            "send the history as text/csv",
-            problem="unsupported-media-type",
-        )
-    encodings = [
-        e.strip().lower()
-        for v in request.headers.getlist("content-encoding")
-        for e in v.split(",")
-        if e.strip()
-    ]
-    if any(e != "identity" for e in encodings):
-        raise ProblemException(
-            415,
-            "Unsupported Media Type",
-            "send the CSV as plain (identity) text/csv",
-            problem="unsupported-media-type",
-        )
-
-
-async def _body_bytes(request: Request, service: PredictionService) -> bytes:
-    body = await read_limited_body(
-        request, service.max_body_bytes, service.spool, service.inline_bytes
-    )
-    if body.data is not None:
-        return body.data
-    assert body.path is not None
-    path: Path = body.path
-    try:
-        return await service.pool.run_in_thread(path.read_bytes)
-    finally:
-        path.unlink(missing_ok=True)
 
 
 @router.post(
@@ -142,8 +89,11 @@ async def upload_history(
     ] = None,
 ) -> Response:
     """Keep a history in the cache (as predictions are kept) and answer its id."""
-    _check_csv_headers(request)
-    data = await _body_bytes(request, service)
+    check_body_headers(request, "text/csv")
+    body = await read_limited_body(
+        request, service.max_body_bytes, service.spool, service.inline_bytes
+    )
+    data = await body_bytes(body, service.pool)
     parsed = await service.pool.run_in_thread(
         parse_history_csv, data, unit, service.limits.max_samples
     )

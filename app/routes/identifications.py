@@ -21,11 +21,10 @@ from api_schemas.identification import (
 from app.cache.tiered import Layer
 from app.deps import ServiceDep
 from app.histories import resolve_history_ids
-from app.http.body import read_limited_body
+from app.http.body import check_body_headers, read_limited_body
 from app.http.errors import ProblemException
 from app.http.security import require_api_key
 from app.identifications import IdentificationService, get_identification_service
-from app.routes.predictions import check_json_body_headers
 
 __all__ = ["router", "plans", "install_openapi"]
 
@@ -81,15 +80,7 @@ def _body(name: str, description: str) -> dict[str, Any]:
 
 
 async def _read(request: Request, service: ServiceDep) -> Any:
-    content_types = request.headers.getlist("content-type")
-    if len(content_types) > 1:
-        raise ProblemException(
-            415, "Unsupported Media Type", "send one Content-Type", problem="unsupported-media-type"
-        )
-    encodings = request.headers.getlist("content-encoding")
-    check_json_body_headers(
-        content_types[0] if content_types else None, ",".join(encodings) if encodings else None
-    )
+    check_body_headers(request, "application/json")
     body = await read_limited_body(
         request, service.max_body_bytes, service.spool, service.inline_bytes
     )

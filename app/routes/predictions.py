@@ -12,7 +12,7 @@ from api_schemas import PROBLEM_MEDIA_TYPE, SEED_SCENARIO_REQUEST, Prediction
 from app.cache.tiered import Layer
 from app.deps import ServiceDep
 from app.histories import resolve_history_ids
-from app.http.body import read_limited_body
+from app.http.body import check_body_headers, read_limited_body
 from app.http.errors import ProblemException
 from app.http.security import require_api_key
 from app.predictions import PredictionService
@@ -74,47 +74,6 @@ _REQUEST_BODY = {
         }
     },
 }
-
-
-_JSON_CHARSETS = frozenset({"utf-8", "us-ascii"})
-
-
-def _unsupported(detail: str) -> ProblemException:
-    return ProblemException(415, "Unsupported Media Type", detail, problem="unsupported-media-type")
-
-
-def check_json_body_headers(content_type: str | None, content_encoding: str | None) -> None:
-    """415 unless the body is plain JSON: ``application/json`` or ``application/*+json``, in
-    UTF-8 (no charset, or utf-8 / us-ascii, its subset: RFC 8259 section 8.1), not
-    content-encoded (no ``Content-Encoding`` but ``identity``: the service inflates nothing).
-
-    A missing or empty ``Content-Type`` is taken as JSON: the body is then parsed as JSON and a
-    body that is not gets 422, which says more than a 415 would.
-    """
-    if content_encoding is not None:
-        codings = [c.strip().lower() for c in content_encoding.split(",") if c.strip()]
-        if any(c != "identity" for c in codings):
-            raise _unsupported(
-                f"Content-Encoding {content_encoding.strip()[:40]!r} is not supported: "
-                "send the body as plain (identity) application/json"
-            )
-    if content_type is None or not content_type.strip():
-        return
-    media, *params = content_type.split(";")
-    media = media.strip().lower()
-    if not (
-        media == "application/json"
-        or (media.startswith("application/") and media.endswith("+json"))
-    ):
-        raise _unsupported("send the request as application/json")
-    for param in params:
-        name, _, value = param.partition("=")
-        if name.strip().lower() == "charset":
-            charset = value.strip().strip('"').lower()
-            if charset not in _JSON_CHARSETS:
-                raise _unsupported(
-                    f"charset {charset[:40]!r} is not supported: send application/json in UTF-8"
-                )
 
 
 def _etag(key: str) -> str:
@@ -220,13 +179,7 @@ async def predict_drift(
     rate_unit: RateUnitQuery = "rad/s",
 ) -> Response:
     """Predict the platform drift over the output grid (cached by the request's hash, its id)."""
-    content_types = request.headers.getlist("content-type")
-    if len(content_types) > 1:
-        raise _unsupported("send one Content-Type, application/json")
-    encodings = request.headers.getlist("content-encoding")
-    check_json_body_headers(
-        content_types[0] if content_types else None, ",".join(encodings) if encodings else None
-    )
+    check_body_headers(request, "application/json")
     body = await read_limited_body(
         request, service.max_body_bytes, service.spool, service.inline_bytes
     )
