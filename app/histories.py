@@ -21,7 +21,6 @@ import base64
 import hashlib
 import io
 import math
-import re
 from dataclasses import dataclass
 from typing import Any
 
@@ -32,7 +31,7 @@ import core
 from api_schemas import InvalidRequest
 from api_schemas.errors import FieldError
 from api_schemas.units import M_S2_PER_ACCELERATION_UNIT, AccelerationUnit
-from app.cache.tiered import TieredCache
+from app.cache.tiered import TieredCache, is_key
 from app.http.body import ReceivedBody
 from core.arrays import FloatArray
 
@@ -53,7 +52,6 @@ HISTORY_KEY_PREFIX = "history-"
 _COLUMNS = ("t_s", "a_n", "a_e", "a_d")
 _UNIT_SUFFIXES: dict[str, AccelerationUnit] = {"_g": "g", "_m_s2": "m/s^2"}
 _HISTORY_ID = b'"history_id"'
-_HEX_ID = re.compile(r"[0-9a-f]{64}")
 _BY_ID_FIELDS = frozenset({"history_id", "interpolation"})
 
 
@@ -268,7 +266,7 @@ def decode_history(value: bytes) -> ParsedHistory:
 
 async def stored_history(cache: TieredCache, history_id: str) -> bytes | None:
     """The stored value of a history id, or ``None`` (not an id, never uploaded, or evicted)."""
-    if _HEX_ID.fullmatch(history_id) is None:
+    if not is_key(history_id):
         return None
     hit = await cache.lookup(history_key(history_id))
     return None if hit is None else hit.value

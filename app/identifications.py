@@ -11,9 +11,7 @@ identification and ``GET /v1/identifications/{id}`` answers identification docum
 
 from __future__ import annotations
 
-import re
 import traceback
-from dataclasses import dataclass
 from typing import Literal
 
 from fastapi import Request
@@ -30,7 +28,7 @@ from api_schemas.identification import (
     parse_test_plan_request,
     to_core_identification,
 )
-from app.cache.tiered import CacheHit, Layer, SingleFlight
+from app.cache.tiered import CacheHit, ServedDocument, SingleFlight, is_key
 from app.compute.tasks import ComputeFailure
 from app.http.body import ReceivedBody, body_bytes
 from app.predictions import LOOP_PARSE_BYTES, PredictionService
@@ -41,11 +39,9 @@ __all__ = [
     "solve_identification",
     "solve_test_plan",
     "IdentificationService",
-    "ServedIdentification",
     "get_identification_service",
 ]
 
-_KEY = re.compile(r"[0-9a-f]{64}")
 Kind = Literal["identification", "test_plan"]
 
 
@@ -87,18 +83,6 @@ def solve_test_plan(request: CoreIdentification) -> bytes:
         raise ComputeFailure(traceback.format_exc()) from None
 
 
-@dataclass(frozen=True)
-class ServedIdentification:
-    """An identification's (or a test plan's) document as served: id, bytes, where it came from."""
-
-    key: str
-    document: bytes
-    layer: Layer | None
-    """Where it came from: a cache layer, or ``None`` when computed for this request."""
-    stored: bool | None = None
-    """On a miss, whether the cache kept it."""
-
-
 class IdentificationService:
     """What the identification routes call; borrows the prediction service's pool and cache."""
 
@@ -120,12 +104,12 @@ class IdentificationService:
             fn, job, cost_s=job.estimated_cost_s, timeout_s=self.service.compute_timeout_s
         )
 
-    async def identify(self, body: ReceivedBody) -> ServedIdentification:
+    async def identify(self, body: ReceivedBody) -> ServedDocument:
         """The ``Identification`` document for a body (from the cache when it can)."""
         job = await self._prepare(body, "identification")
         hit = await self.lookup(job.key)
         if hit is not None:
-            return ServedIdentification(job.key, hit.value, hit.layer)
+            return ServedDocument(job.key, hit.value, hit.layer)
 
         async def compute() -> tuple[bytes, bool]:
             again = await self.lookup(job.key)
@@ -135,7 +119,7 @@ class IdentificationService:
             return document, await self.service.cache.put(job.key, document)
 
         (document, stored), _ = await self.flights.run(job.key, compute)
-        return ServedIdentification(job.key, document, None, stored)
+        return ServedDocument(job.key, document, None, stored)
 
     async def plan(self, body: ReceivedBody) -> bytes:
         """The ``TestPlan`` document for a body (computed each time: it is cheap)."""
@@ -143,7 +127,7 @@ class IdentificationService:
 
     async def lookup(self, key: str) -> CacheHit | None:
         """A cached identification by id; anything else under the key (a prediction) is not."""
-        if _KEY.fullmatch(key) is None:
+        if not is_key(key):
             return None
         hit = await self.service.cache.lookup(key)
         if hit is None or not is_identification_document(key, hit.value):

@@ -18,24 +18,20 @@ Where the steps run, by size:
 from __future__ import annotations
 
 import hashlib
-import re
 from collections import OrderedDict
-from dataclasses import dataclass
 from pathlib import Path
 
 from anyio import CapacityLimiter
 
 from api_schemas import CoreRequest
-from app.cache.tiered import CacheHit, Layer, SingleFlight, TieredCache
+from app.cache.tiered import CacheHit, Layer, ServedDocument, SingleFlight, TieredCache, is_key
 from app.compute import tasks
 from app.compute.pool import WorkPool
 from app.http.body import ReceivedBody
 from app.metrics import ANALYTIC_INTERVALS, COMPUTE_DURATION
 from app.settings import Settings
 
-__all__ = ["PredictionService", "ServedPrediction", "PARSE_S_PER_BYTE", "LOOP_PARSE_BYTES"]
-
-_KEY = re.compile(r"[0-9a-f]{64}")
+__all__ = ["PredictionService", "PARSE_S_PER_BYTE", "LOOP_PARSE_BYTES"]
 
 PARSE_S_PER_BYTE = 1.0e-8
 """Estimated CPU seconds to parse and validate one byte of body (0.72 s for an 82 MB body of
@@ -45,18 +41,6 @@ LOOP_PARSE_BYTES = 64 * 1024
 """Bodies up to this size are parsed on the event loop itself (about 1-2 ms at 64 KiB)."""
 
 Job = CoreRequest | tasks.Prepared
-
-
-@dataclass(frozen=True)
-class ServedPrediction:
-    """The document of a prediction as served: its id, its bytes, and where it came from."""
-
-    key: str
-    document: bytes
-    layer: Layer | None
-    """Where it came from: a cache layer, or ``None`` when computed for this request."""
-    stored: bool | None = None
-    """When computed, whether the cache kept it (``None`` on a hit)."""
 
 
 BODY_KEYS_REMEMBERED = 4096
@@ -113,7 +97,7 @@ class PredictionService:
         if len(self._keys_by_body) > BODY_KEYS_REMEMBERED:
             self._keys_by_body.popitem(last=False)
 
-    async def predict(self, body: ReceivedBody) -> ServedPrediction:
+    async def predict(self, body: ReceivedBody) -> ServedDocument:
         """The ``Prediction`` document for a request body (from the cache when it can).
 
         A body sent before, byte for byte, is not parsed again: its digest names its key (the
@@ -127,7 +111,7 @@ class PredictionService:
             if known is not None:
                 hit = await self.cache.lookup(known)
                 if hit is not None:
-                    return ServedPrediction(known, hit.value, hit.layer)
+                    return ServedDocument(known, hit.value, hit.layer)
         job = await self._prepare(body)
         if digest is not None:
             self._remember_key(digest, job.key)
@@ -135,12 +119,12 @@ class PredictionService:
         try:
             hit = await self.cache.lookup(job.key)
             if hit is not None:
-                return ServedPrediction(job.key, hit.value, hit.layer)
+                return ServedDocument(job.key, hit.value, hit.layer)
             leader = not self.flights.running(job.key)
             (document, layer, stored), _ = await self.flights.run(
                 job.key, lambda: self._compute(job)
             )
-            return ServedPrediction(job.key, document, layer, stored)
+            return ServedDocument(job.key, document, layer, stored)
         finally:
             if not leader and isinstance(job, tasks.Prepared):
                 Path(job.path).unlink(missing_ok=True)
@@ -198,6 +182,6 @@ class PredictionService:
 
     async def lookup(self, key: str) -> CacheHit | None:
         """A cached document by id; ids that cannot be keys are not looked up anywhere."""
-        if _KEY.fullmatch(key) is None:
+        if not is_key(key):
             return None
         return await self.cache.lookup(key)

@@ -12,8 +12,10 @@ kept; ``TieredCache.put`` says whether a result was stored anywhere.
 from __future__ import annotations
 
 import asyncio
+import re
 from collections import OrderedDict
 from collections.abc import Awaitable, Callable
+from dataclasses import dataclass
 from typing import Generic, Literal, NamedTuple, Protocol, TypeVar
 
 from app.metrics import CACHE_LOOKUPS, CACHE_MEMORY_BYTES, CACHE_WRITES
@@ -25,12 +27,22 @@ __all__ = [
     "TieredCache",
     "CacheHit",
     "Layer",
+    "ServedDocument",
     "SingleFlight",
+    "is_key",
     "is_prediction_document",
 ]
 
 Layer = Literal["memory", "redis"]
 T = TypeVar("T")
+
+_KEY = re.compile(r"[0-9a-f]{64}")
+
+
+def is_key(key: str) -> bool:
+    """Whether ``key`` can be a document's id: a SHA-256 in lower-case hex (what the ids of
+    predictions, identifications and histories are; other strings are looked up nowhere)."""
+    return _KEY.fullmatch(key) is not None
 
 
 def is_prediction_document(key: str, value: bytes) -> bool:
@@ -76,6 +88,19 @@ class SharedByteCache(ByteCache, Protocol):
 class CacheHit(NamedTuple):
     value: bytes
     layer: Layer
+
+
+@dataclass(frozen=True)
+class ServedDocument:
+    """A document as served (a prediction, an identification): its id, its bytes, and where it
+    came from."""
+
+    key: str
+    document: bytes
+    layer: Layer | None
+    """Where it came from: a cache layer, or ``None`` when computed for this request."""
+    stored: bool | None = None
+    """When computed, whether the cache kept it (``None`` on a hit)."""
 
 
 class LruByteCache:

@@ -22,6 +22,7 @@ from app.cache.tiered import Layer
 from app.deps import ServiceDep
 from app.histories import resolve_history_ids
 from app.http.body import check_body_headers, read_limited_body
+from app.http.caching import etag, etag_matches, result_headers
 from app.http.errors import ProblemException
 from app.http.security import require_api_key
 from app.identifications import IdentificationService, get_identification_service
@@ -88,15 +89,7 @@ async def _read(request: Request, service: ServiceDep) -> Any:
 
 
 def _result(key: str, document: bytes, layer: Layer | None, stored: bool | None) -> Response:
-    headers = {
-        "ETag": f'"{key}"',
-        "X-Cache": "miss" if layer is None else "hit",
-        "Content-Location": f"{_PREFIX}/{key}",
-    }
-    if layer is not None:
-        headers["X-Cache-Layer"] = layer
-    elif stored is not None:
-        headers["X-Cache-Stored"] = "yes" if stored else "no"
+    headers = result_headers(key, f"{_PREFIX}/{key}", layer, stored)
     return Response(document, media_type="application/json", headers=headers)
 
 
@@ -124,11 +117,6 @@ async def identify_drift(
     return _result(result.key, result.document, result.layer, result.stored)
 
 
-def _matches(if_none_match: str, key: str) -> bool:
-    tags = [t.strip().removeprefix("W/").strip('"') for t in if_none_match.split(",")]
-    return "*" in tags or key in tags
-
-
 @router.get(
     "/{id}",
     operation_id="get_identification",
@@ -151,8 +139,8 @@ async def get_identification(
     hit = await identifications.lookup(id)
     if hit is None:
         raise ProblemException(404, "Not Found", "no cached identification with this id")
-    if if_none_match is not None and _matches(if_none_match, id):
-        return Response(status_code=304, headers={"ETag": f'"{id}"'})
+    if if_none_match is not None and etag_matches(if_none_match, id):
+        return Response(status_code=304, headers={"ETag": etag(id)})
     return _result(id, hit.value, hit.layer, None)
 
 

@@ -13,6 +13,7 @@ from app.cache.tiered import Layer
 from app.deps import ServiceDep
 from app.histories import resolve_history_ids
 from app.http.body import check_body_headers, read_limited_body
+from app.http.caching import etag, etag_matches, result_headers
 from app.http.errors import ProblemException
 from app.http.security import require_api_key
 from app.predictions import PredictionService
@@ -76,21 +77,6 @@ _REQUEST_BODY = {
 }
 
 
-def _etag(key: str) -> str:
-    return f'"{key}"'
-
-
-def _matches(if_none_match: str, key: str) -> bool:
-    for tag in if_none_match.split(","):
-        tag = tag.strip()
-        if tag == "*":
-            return True
-        tag = tag.removeprefix("W/").strip('"')
-        if tag == key:
-            return True
-    return False
-
-
 AngleUnitQuery = Annotated[
     AngleUnit,
     Query(description="CSV (Accept: text/csv) and plots: angles in rad, deg, arcmin or arcsec."),
@@ -113,16 +99,7 @@ async def _prediction_response(
     csv: DisplayUnits | None = None,
 ) -> Response:
     """The document as JSON, or as CSV in the display units ``csv`` (same ETag: ``Vary``)."""
-    headers = {
-        "ETag": _etag(key),
-        "X-Cache": "miss" if layer is None else "hit",
-        "Content-Location": f"{router.prefix}/{key}",
-        "Vary": "Accept",
-    }
-    if layer is not None:
-        headers["X-Cache-Layer"] = layer
-    elif stored is not None:
-        headers["X-Cache-Stored"] = "yes" if stored else "no"
+    headers = result_headers(key, f"{router.prefix}/{key}", layer, stored, vary="Accept")
     if csv is None:
         return Response(document, media_type="application/json", headers=headers)
     if len(document) < CSV_ROWS_ON_LOOP * 300:
@@ -223,7 +200,7 @@ async def get_prediction(
     hit = await service.lookup(id)
     if hit is None:
         raise ProblemException(404, "Not Found", "no cached prediction with this id")
-    if if_none_match is not None and _matches(if_none_match, id):
-        return Response(status_code=304, headers={"ETag": _etag(id), "Vary": "Accept"})
+    if if_none_match is not None and etag_matches(if_none_match, id):
+        return Response(status_code=304, headers={"ETag": etag(id), "Vary": "Accept"})
     csv = DisplayUnits(angle_unit, rate_unit) if wants_csv(request.headers.get("accept")) else None
     return await _prediction_response(service, id, hit.value, hit.layer, csv=csv)
