@@ -2,21 +2,25 @@
 
 ``predict_drift`` reads its body itself (to stream it under a size limit and parse it off the
 event loop), so FastAPI does not see ``PredictionRequest``; its schemas are added here, with
-``Problem``, under ``components/schemas`` and the same clean names as the response models.
+``Problem``, under ``components/schemas`` and the same clean names as the response models. The
+other raw-body routes add theirs with ``extend_openapi``; ``problem_response`` is the OpenAPI
+response of an error (a ``Problem``) in every route's ``responses``.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from typing import Any
 
 from fastapi import FastAPI
 from fastapi.openapi.utils import get_openapi
+from pydantic import BaseModel
 from pydantic.json_schema import models_json_schema
 
-from api_schemas import PredictionRequest, Problem
+from api_schemas import PROBLEM_MEDIA_TYPE, PredictionRequest, Problem
 from app.http.security import ApiKeys, Area
 
-__all__ = ["build_openapi", "API_DESCRIPTION"]
+__all__ = ["build_openapi", "extend_openapi", "problem_response", "API_DESCRIPTION"]
 
 API_DESCRIPTION = """\
 Drift prediction of a three-axis gyrostabilized platform standing on the Earth, by the closed-form
@@ -58,13 +62,38 @@ client's plain, unauthenticated client calls them.
 """
 
 
-def _component_schemas() -> dict[str, Any]:
+def problem_response(description: str) -> dict[str, Any]:
+    """An error response of an operation, for its ``responses``: a ``Problem`` document."""
+    schema = {"$ref": "#/components/schemas/Problem"}
+    return {"description": description, "content": {PROBLEM_MEDIA_TYPE: {"schema": schema}}}
+
+
+def _model_schemas(models: Sequence[type[BaseModel]]) -> dict[str, Any]:
+    """The validation schemas of ``models`` and of every model they use, by name."""
     _, top = models_json_schema(
-        [(PredictionRequest, "validation"), (Problem, "validation")],
-        ref_template="#/components/schemas/{model}",
+        [(m, "validation") for m in models], ref_template="#/components/schemas/{model}"
     )
     defs: dict[str, Any] = top.get("$defs", {})
     return defs
+
+
+def extend_openapi(app: FastAPI, models: Sequence[type[BaseModel]]) -> None:
+    """Add to the app's OpenAPI document the schemas of ``models``, request bodies that a route
+    reads itself (FastAPI does not see them), and of the models they use; a name already in
+    ``components/schemas`` keeps its schema."""
+    previous: Callable[[], dict[str, Any]] = app.openapi
+    schemas_of_models: dict[str, Any] = {}
+
+    def document() -> dict[str, Any]:
+        doc = previous()
+        schemas = doc.setdefault("components", {}).setdefault("schemas", {})
+        if not schemas_of_models:
+            schemas_of_models.update(_model_schemas(models))
+        for name, schema in schemas_of_models.items():
+            schemas.setdefault(name, schema)
+        return doc
+
+    app.openapi = document  # type: ignore[method-assign]
 
 
 def _area(path: str) -> Area:
@@ -114,7 +143,7 @@ def build_openapi(app: FastAPI) -> dict[str, Any]:
     )
     _drop_open_security(document, app.state.api_keys)
     schemas = document.setdefault("components", {}).setdefault("schemas", {})
-    for name, schema in _component_schemas().items():
+    for name, schema in _model_schemas([PredictionRequest, Problem]).items():
         if name in schemas and _without_null_defaults(schemas[name]) != _without_null_defaults(
             schema
         ):

@@ -11,7 +11,6 @@ from pydantic import BaseModel, Field
 from starlette.requests import Request
 from starlette.responses import Response
 
-from api_schemas import PROBLEM_MEDIA_TYPE
 from api_schemas.units import AccelerationUnit
 from app.deps import ServiceDep
 from app.histories import (
@@ -23,6 +22,7 @@ from app.histories import (
 )
 from app.http.body import body_bytes, check_body_headers, read_limited_body
 from app.http.errors import ProblemException
+from app.http.openapi import problem_response
 from app.http.security import require_api_key
 
 __all__ = ["router", "StoredHistory"]
@@ -33,7 +33,6 @@ router = APIRouter(
     dependencies=[Depends(require_api_key("v1"))],
 )
 
-_PROBLEM = {"content": {PROBLEM_MEDIA_TYPE: {"schema": {"$ref": "#/components/schemas/Problem"}}}}
 _EXAMPLE_CSV = "t_s,a_n_g,a_e_g,a_d_g\n0,0,0,-1\n10,0.001,0,-1\n20,0,0.001,-1\n"
 
 
@@ -64,19 +63,13 @@ _REQUEST_BODY = {
     status_code=201,
     response_model=StoredHistory,
     responses={
-        401: {"description": "An API key is required and was missing or wrong.", **_PROBLEM},
-        413: {
-            "description": "The body is larger than the limit, or too large to keep.",
-            **_PROBLEM,
-        },
-        415: {"description": "The body is not text/csv.", **_PROBLEM},
-        422: {
-            "description": (
-                "Bad CSV (a cell not a number, times not strictly increasing, a component beyond "
-                "+-1e4 m/s^2): the error names the line and the column."
-            ),
-            **_PROBLEM,
-        },
+        401: problem_response("An API key is required and was missing or wrong."),
+        413: problem_response("The body is larger than the limit, or too large to keep."),
+        415: problem_response("The body is not text/csv."),
+        422: problem_response(
+            "Bad CSV (a cell not a number, times not strictly increasing, a component beyond "
+            "+-1e4 m/s^2): the error names the line and the column."
+        ),
     },
     openapi_extra={"requestBody": _REQUEST_BODY},
 )
@@ -120,9 +113,9 @@ async def upload_history(
     summary="Describe an uploaded history",
     response_model=StoredHistory,
     responses={
-        401: {"description": "An API key is required and was missing or wrong.", **_PROBLEM},
-        404: {"description": "No history with this id is held (or it was evicted).", **_PROBLEM},
-        422: {"description": "Invalid parameters.", **_PROBLEM},
+        401: problem_response("An API key is required and was missing or wrong."),
+        404: problem_response("No history with this id is held (or it was evicted)."),
+        422: problem_response("Invalid parameters."),
     },
 )
 async def get_history(

@@ -3,15 +3,12 @@ what a test will determine before it is run."""
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Depends, FastAPI, Header, Path
-from pydantic.json_schema import models_json_schema
 from starlette.requests import Request
 from starlette.responses import Response
 
-from api_schemas import PROBLEM_MEDIA_TYPE
 from api_schemas.identification import (
     Identification,
     IdentificationRequest,
@@ -24,6 +21,7 @@ from app.histories import resolve_history_ids
 from app.http.body import check_body_headers, read_limited_body
 from app.http.caching import etag, etag_matches, result_headers
 from app.http.errors import ProblemException
+from app.http.openapi import extend_openapi, problem_response
 from app.http.security import require_api_key
 from app.identifications import IdentificationService, get_identification_service
 
@@ -39,23 +37,16 @@ plans = APIRouter(
 IdentificationDep = Annotated[IdentificationService, Depends(get_identification_service)]
 
 
-def _problem(description: str) -> dict[str, Any]:
-    return {
-        "description": description,
-        "content": {PROBLEM_MEDIA_TYPE: {"schema": {"$ref": "#/components/schemas/Problem"}}},
-    }
-
-
 _ERRORS: dict[int | str, dict[str, Any]] = {
-    401: _problem("An API key is required and was missing or wrong."),
-    413: _problem("The body is larger than the configured limit."),
-    415: _problem("The body is not plain JSON in UTF-8."),
-    422: _problem(
+    401: problem_response("An API key is required and was missing or wrong."),
+    413: problem_response("The body is larger than the configured limit."),
+    415: problem_response("The body is not plain JSON in UTF-8."),
+    422: problem_response(
         "The request is invalid (no readings, a sigma <= 0, a term given twice, more unknowns "
         "than readings, mismatched lengths...) or needs more work than allowed; errors name "
         "each field."
     ),
-    503: _problem(
+    503: problem_response(
         "The computation overran the time limit, the service is overloaded, or a worker failed."
     ),
 }
@@ -126,8 +117,8 @@ async def identify_drift(
         200: {"model": Identification, "headers": _HEADERS, "description": "The fit."},
         304: {"description": "Not modified: If-None-Match names this identification."},
         401: _ERRORS[401],
-        404: _problem("No identification with this id is cached."),
-        422: _problem("Invalid parameters."),
+        404: problem_response("No identification with this id is cached."),
+        422: problem_response("Invalid parameters."),
     },
 )
 async def get_identification(
@@ -166,18 +157,4 @@ async def plan_test(
 
 def install_openapi(app: FastAPI) -> None:
     """Add the request schemas of these raw-body routes to the app's OpenAPI document."""
-    previous: Callable[[], dict[str, Any]] = app.openapi
-
-    def document() -> dict[str, Any]:
-        doc = previous()
-        schemas = doc.setdefault("components", {}).setdefault("schemas", {})
-        if "IdentificationRequest" not in schemas:
-            _, top = models_json_schema(
-                [(IdentificationRequest, "validation"), (TestPlanRequest, "validation")],
-                ref_template="#/components/schemas/{model}",
-            )
-            for name, schema in top.get("$defs", {}).items():
-                schemas.setdefault(name, schema)
-        return doc
-
-    app.openapi = document  # type: ignore[method-assign]
+    extend_openapi(app, [IdentificationRequest, TestPlanRequest])

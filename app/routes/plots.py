@@ -7,9 +7,9 @@ from typing import Annotated, Any
 from fastapi import APIRouter, Depends, Path, Query
 from starlette.responses import Response
 
-from api_schemas import PROBLEM_MEDIA_TYPE
 from app.deps import ServiceDep
 from app.http.errors import ProblemException
+from app.http.openapi import problem_response
 from app.http.security import require_api_key
 from app.predictions import PredictionService
 from app.render.csv_format import DisplayUnits
@@ -25,7 +25,6 @@ router = APIRouter(
 )
 
 _MEDIA: dict[PlotFormat, str] = {"svg": "image/svg+xml", "png": "image/png"}
-_PROBLEM = {"content": {PROBLEM_MEDIA_TYPE: {"schema": {"$ref": "#/components/schemas/Problem"}}}}
 
 IdPath = Annotated[str, Path(description="Prediction id (SHA-256 hex) from predict_drift.")]
 ReferenceQuery = Annotated[
@@ -45,9 +44,9 @@ def _responses(fmt: PlotFormat) -> dict[int | str, dict[str, Any]]:
             "description": f"The plot ({fmt.upper()}).",
             "content": {_MEDIA[fmt]: {"schema": {"type": "string", "format": "binary"}}},
         },
-        401: {"description": "An API key is required and was missing or wrong.", **_PROBLEM},
-        404: {"description": "No prediction (or reference) with this id is cached.", **_PROBLEM},
-        422: {"description": "Invalid parameters.", **_PROBLEM},
+        401: problem_response("An API key is required and was missing or wrong."),
+        404: problem_response("No prediction (or reference) with this id is cached."),
+        422: problem_response("Invalid parameters."),
     }
 
 

@@ -2,19 +2,20 @@
 
 from __future__ import annotations
 
-from typing import Annotated, Any
+from typing import Annotated
 
 from fastapi import APIRouter, Depends, Header, Path, Query
 from starlette.requests import Request
 from starlette.responses import Response
 
-from api_schemas import PROBLEM_MEDIA_TYPE, SEED_SCENARIO_REQUEST, Prediction
+from api_schemas import SEED_SCENARIO_REQUEST, Prediction
 from app.cache.tiered import Layer
 from app.deps import ServiceDep
 from app.histories import resolve_history_ids
 from app.http.body import check_body_headers, read_limited_body
 from app.http.caching import etag, etag_matches, result_headers
 from app.http.errors import ProblemException
+from app.http.openapi import problem_response
 from app.http.security import require_api_key
 from app.predictions import PredictionService
 from app.render.csv_format import (
@@ -33,13 +34,6 @@ router = APIRouter(
     tags=["predictions"],
     dependencies=[Depends(require_api_key("v1"))],
 )
-
-_PROBLEM_REF = {"$ref": "#/components/schemas/Problem"}
-
-
-def _problem(description: str) -> dict[str, Any]:
-    return {"description": description, "content": {PROBLEM_MEDIA_TYPE: {"schema": _PROBLEM_REF}}}
-
 
 _RESULT_HEADERS = {
     "ETag": {"description": "The prediction id, quoted.", "schema": {"type": "string"}},
@@ -134,14 +128,14 @@ _RESULT_DESCRIPTION = (
             "headers": _RESULT_HEADERS,
             "content": _CSV_CONTENT,
         },
-        413: _problem("The body is larger than the configured limit."),
-        415: _problem(
+        413: problem_response("The body is larger than the configured limit."),
+        415: problem_response(
             "The body is not plain JSON: another media type, a charset other than UTF-8, or a "
             "Content-Encoding (gzip...)."
         ),
-        401: _problem("An API key is required and was missing or wrong."),
-        422: _problem("The request is invalid; errors name each field and the reason."),
-        503: _problem(
+        401: problem_response("An API key is required and was missing or wrong."),
+        422: problem_response("The request is invalid; errors name each field and the reason."),
+        503: problem_response(
             "The computation overran the compute time limit and was stopped (compute-timeout), "
             "the admission queues are full (overloaded, with Retry-After), or a worker process "
             "failed (worker-failed, with Retry-After: retry)."
@@ -181,9 +175,9 @@ async def predict_drift(
             "content": _CSV_CONTENT,
         },
         304: {"description": "Not modified: If-None-Match names this prediction."},
-        401: _problem("An API key is required and was missing or wrong."),
-        404: _problem("No prediction with this id is cached."),
-        422: _problem("Invalid parameters."),
+        401: problem_response("An API key is required and was missing or wrong."),
+        404: problem_response("No prediction with this id is cached."),
+        422: problem_response("Invalid parameters."),
     },
 )
 async def get_prediction(
