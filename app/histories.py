@@ -32,6 +32,7 @@ from api_schemas import InvalidRequest
 from api_schemas.errors import FieldError
 from api_schemas.units import M_S2_PER_ACCELERATION_UNIT, AccelerationUnit
 from app.cache.tiered import TieredCache, is_key
+from app.compute.pool import WorkPool
 from app.http.body import ReceivedBody
 from core.arrays import FloatArray
 
@@ -335,7 +336,9 @@ def inline_history_ids(body: bytes, stored: dict[str, ParsedHistory]) -> bytes:
     return orjson.dumps(tree, option=orjson.OPT_SERIALIZE_NUMPY)
 
 
-async def resolve_history_ids(cache: TieredCache, pool: Any, body: ReceivedBody) -> ReceivedBody:
+async def resolve_history_ids(
+    cache: TieredCache, pool: WorkPool, body: ReceivedBody
+) -> ReceivedBody:
     """The body with the held histories it names by id written inline (a body in memory; a
     body spooled to a file is over the inline size and names its samples itself)."""
     if body.data is None:

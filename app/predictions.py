@@ -158,8 +158,7 @@ class PredictionService:
         cost_s = tasks.estimated_cost_s(job)
         scratch = str(self.pool.scratch)
         if (
-            cost_s is not None
-            and cost_s < self.local_compute_s
+            cost_s < self.local_compute_s
             and isinstance(job, CoreRequest)
             and self._local.available_tokens > 0
         ):
