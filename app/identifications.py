@@ -1,12 +1,15 @@
-"""One identification (or test plan), start to end: parse, key, look up, compute once per key in
-the worker pool, encode, cache.
+"""One identification (or test plan), start to end: parse, key, look up, compute once per key,
+encode, cache; a test plan is computed for each request and never cached (it is cheap).
 
-The jobs (``prepare``, ``solve_identification``, ``solve_test_plan``) are plain functions a worker
-process or a thread runs; every exception leaving them pickles (``InvalidRequest``,
-``ComputeFailure``). ``IdentificationService`` is the use case the routes call; it shares the
-prediction service's pool, cache and limits, and keeps identification documents under their own
-keys (the canonical form carries ``"kind": "identification"``), so a prediction id never finds an
-identification and ``GET /v1/identifications/{id}`` answers identification documents only.
+Where the steps run: the body is parsed and converted (``prepare``) in this process, on the
+event loop up to ``LOOP_PARSE_BYTES`` and in a thread above (a body spooled to a file is read
+back first); the numerics (``solve_identification``, ``solve_test_plan``) run in the worker
+pool, admitted by their estimated cost, and every exception leaving them pickles
+(``InvalidRequest``, ``ComputeFailure``). ``IdentificationService`` is the use case the routes
+call; it shares the prediction service's pool, cache and limits, and keeps identification
+documents under their own keys (the canonical form carries ``"kind": "identification"``), so a
+prediction id never finds an identification and ``GET /v1/identifications/{id}`` answers
+identification documents only.
 """
 
 from __future__ import annotations

@@ -78,9 +78,10 @@ AngleUnitQuery = Annotated[
 RateUnitQuery = Annotated[
     RateUnit, Query(description="CSV (Accept: text/csv) and plots: rates in rad/s or deg/h.")
 ]
-CSV_ROWS_ON_LOOP = 2_000
-"""Documents up to about this many rows are written as CSV on the event loop (well under a
-millisecond); larger ones in a thread."""
+CSV_ON_LOOP_BYTES = 600_000
+"""Prediction documents (JSON) smaller than this many bytes are written as CSV on the event loop;
+larger ones in a thread. A document takes some 250-300 bytes per output time, so this is about
+2,000 rows (2,001 rows, 506 kB, took about 3 ms to write on a 2-core machine)."""
 
 
 async def _prediction_response(
@@ -96,7 +97,7 @@ async def _prediction_response(
     headers = result_headers(key, f"{router.prefix}/{key}", layer, stored, vary="Accept")
     if csv is None:
         return Response(document, media_type="application/json", headers=headers)
-    if len(document) < CSV_ROWS_ON_LOOP * 300:
+    if len(document) < CSV_ON_LOOP_BYTES:
         text = prediction_csv(document, csv)
     else:
         text = await service.pool.run_in_thread(prediction_csv, document, csv)
