@@ -23,7 +23,9 @@ from collections.abc import Callable
 from typing import Any, TypeVar
 
 import anyio.to_thread
+import kombu.exceptions
 import orjson
+import redis
 
 from api_schemas import FieldError, InvalidRequest, Limits
 from api_schemas.jobs import TERMINAL_STATUSES, JobKind, JobRequest
@@ -33,6 +35,7 @@ from app.histories import resolve_history_ids
 from app.http.body import ReceivedBody
 from app.jobs import work
 from app.jobs.engine import CHUNK_TASK, QUEUE, SINGLE_TASK, make_celery, task_id
+from app.jobs.errors import JobGone, JobStoreUnavailable
 from app.jobs.store import JobStore, MemoryJobStore, RedisJobStore
 from app.jobs.sweep import chunk_bounds, compute_chunk
 from app.jobs.sweep_plan import SweepPlan, build_plan, plan_from_json
@@ -47,8 +50,8 @@ T = TypeVar("T")
 JOB_ID_VERSION = "jobs-v1"
 
 
-class JobGone(Exception):
-    """No job with this id (never submitted, expired, or lost with Redis)."""
+_STORE_ERRORS = (redis.RedisError, kombu.exceptions.OperationalError, OSError)
+"""Redis (the job store, the broker) not answering: ``JobStoreUnavailable``, never a guess."""
 
 
 def _relocated(exc: InvalidRequest, root: tuple[str | int, ...]) -> InvalidRequest:
@@ -239,9 +242,13 @@ class JobService:
         return isinstance(self.backend, EmbeddedBackend)
 
     async def _call(self, fn: Callable[..., T], *args: Any) -> T:
-        if self.embedded:
-            return fn(*args)  # memory: microseconds under a lock
-        return await anyio.to_thread.run_sync(fn, *args)
+        """A call of the store (``JobStoreUnavailable`` when Redis does not answer)."""
+        try:
+            if self.embedded:
+                return fn(*args)  # memory: microseconds under a lock
+            return await anyio.to_thread.run_sync(fn, *args)
+        except _STORE_ERRORS:
+            raise JobStoreUnavailable() from None
 
     # -- submit ---------------------------------------------------------------------------
 
@@ -284,10 +291,13 @@ class JobService:
         }
         created = await self._call(self.store.create, job_id, fields, orjson.dumps(spec))
         if created:
-            await self.backend.enqueue(job_id, run, kind, chunks)
+            try:
+                await self.backend.enqueue(job_id, run, kind, chunks)
+            except _STORE_ERRORS:
+                raise JobStoreUnavailable() from None
         job = await self._call(self.store.get, job_id)
         if job is None:
-            raise JobGone(job_id)
+            raise JobStoreUnavailable("the job store lost the job")
         return job_id, job_document(job_id, job)
 
     async def _inline_histories(self, kind: JobKind, request: dict[str, Any]) -> dict[str, Any]:
@@ -382,7 +392,8 @@ class JobService:
         return await self.get(job_id)
 
     async def result(self, job_id: str) -> tuple[str, bytes] | None:
-        """(kind, document) of a succeeded job; ``None`` if it has not succeeded; ``JobGone``."""
+        """(kind, document) of a succeeded job; ``None`` if it has not succeeded; ``JobGone``
+        when there is no such job or its result is no longer held."""
         job = await self._call(self.store.get, job_id)
         if job is None:
             raise JobGone(job_id)

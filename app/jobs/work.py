@@ -17,12 +17,14 @@ from typing import Any
 
 import orjson
 
-from api_schemas import PROBLEM_TYPES, InvalidRequest, Limits
+from api_schemas import InvalidRequest, Limits
 from api_schemas.jobs import JobKind
 from app.compute import tasks
+from app.jobs.errors import JobStoreUnavailable
 from app.jobs.store import JobStore
 from app.jobs.sweep import assemble, compute_chunk
 from app.jobs.sweep_plan import SweepPlan, plan_from_json
+from core.errors import GyrodriftError
 
 __all__ = [
     "now_iso",
@@ -30,7 +32,6 @@ __all__ = [
     "run_chunk",
     "finish",
     "fail",
-    "problem_of",
     "chunk_range",
     "mark_running",
 ]
@@ -46,29 +47,19 @@ def now_iso() -> str:
     )
 
 
-def problem_of(exc: BaseException) -> dict[str, Any]:
-    """A problem document for a job that failed with ``exc``."""
-    if isinstance(exc, InvalidRequest):
-        return {
-            "type": PROBLEM_TYPES["invalid-request"],
-            "title": "Invalid request",
-            "status": 422,
-            "detail": str(exc),
-            "errors": [e.as_dict() for e in exc.errors],
-            "error_count": exc.total,
-        }
-    detail = "the computation failed"
+def _error_document(exc: BaseException) -> str:
+    """The problem document a job that failed with ``exc`` carries: what ``app.http.errors``
+    answers for the same error over HTTP (one mapping; a timeout is 503 compute-timeout)."""
+    # Imported here, not at the top: this module is also imported by every compute worker
+    # process (``run_single`` runs there), which never fails a job and has no use for the web
+    # layer's imports (FastAPI, Starlette). The layers allow app.jobs to import app.http.
+    from app.http.errors import problem_of
+
     if isinstance(exc, tasks.ComputeFailure):
         log.error("a job failed: %s", exc)
-    else:
-        detail = f"{type(exc).__name__}: {exc}"[:500]
+    elif not isinstance(exc, GyrodriftError):
         log.error("a job failed: %s", "".join(traceback.format_exception(exc)))
-    return {
-        "type": "about:blank",
-        "title": "Internal Server Error",
-        "status": 500,
-        "detail": detail,
-    }
+    return orjson.dumps(problem_of(exc).document()).decode()
 
 
 def run_single(kind: JobKind, request: dict[str, Any], limits: Limits) -> bytes:
@@ -129,7 +120,7 @@ def fail(store: JobStore, job_id: str, run: str, kind: str, exc: BaseException) 
         {
             "status": "failed",
             "finished_at": now_iso(),
-            "error": orjson.dumps(problem_of(exc)).decode(),
+            "error": _error_document(exc),
         },
         run,
     )
@@ -191,6 +182,7 @@ def finish_sweep(store: JobStore, job_id: str, run: str, plan: SweepPlan) -> Non
     rows = store.rows(job_id, plan.n_cases)
     missing = [i for i, r in enumerate(rows) if r is None]
     if missing:  # the job's rows expired or Redis lost them: no partial answer
-        fail(store, job_id, run, "sweep", RuntimeError(f"{len(missing)} case rows were lost"))
+        lost = JobStoreUnavailable(f"{len(missing)} case rows were lost: submit the job again")
+        fail(store, job_id, run, "sweep", lost)
         return
     finish(store, job_id, run, "sweep", assemble(plan, [r for r in rows if r is not None]))

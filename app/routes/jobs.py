@@ -2,14 +2,11 @@
 
 from __future__ import annotations
 
-import contextlib
 import re
-from collections.abc import AsyncIterator, Callable, Iterator
+from collections.abc import AsyncIterator, Callable
 from typing import Annotated, Any
 
-import kombu.exceptions
 import orjson
-import redis
 from fastapi import APIRouter, Depends, FastAPI, Header, Path
 from pydantic.json_schema import models_json_schema
 from starlette.requests import Request
@@ -20,7 +17,8 @@ from api_schemas.jobs import TERMINAL_STATUSES, Job, JobRequest, SweepRequest, S
 from app.http.body import check_json_body_headers, read_limited_body
 from app.http.errors import ProblemException
 from app.http.security import require_api_key
-from app.jobs.service import JobGone, JobService
+from app.jobs.errors import JobGone, JobStoreUnavailable
+from app.jobs.service import JobService
 from app.jobs.sweep import sweep_csv
 from app.render.csv_format import CSV_MEDIA_TYPE, wants_csv
 
@@ -48,28 +46,6 @@ def _problem(description: str) -> dict[str, Any]:
     return {"description": description, "content": {PROBLEM_MEDIA_TYPE: {"schema": _PROBLEM_REF}}}
 
 
-def _not_found() -> ProblemException:
-    return ProblemException(
-        404,
-        "Not Found",
-        "no job with this id (never submitted, expired after its TTL, or lost with the store)",
-    )
-
-
-@contextlib.contextmanager
-def _store_errors() -> Iterator[None]:
-    """Redis (the job store, the broker) not answering: 503, never a guess."""
-    try:
-        yield
-    except (redis.RedisError, kombu.exceptions.OperationalError, OSError):
-        raise ProblemException(
-            503,
-            "Service Unavailable",
-            "the job store (Redis) is not answering; retry shortly",
-            headers={"Retry-After": "2"},
-        ) from None
-
-
 def _json(
     doc: dict[str, Any], status: int = 200, headers: dict[str, str] | None = None
 ) -> Response:
@@ -79,13 +55,11 @@ def _json(
 
 
 async def _doc(jobs: JobService, job_id: str) -> dict[str, Any]:
+    """The job's document; ``JobGone`` (404) for an id no job can have, as for an unknown one.
+    (``app.http.errors`` answers ``JobGone`` and ``JobStoreUnavailable``: 404 and 503.)"""
     if _ID.fullmatch(job_id) is None:
-        raise _not_found()
-    try:
-        with _store_errors():
-            return await jobs.get(job_id)
-    except JobGone:
-        raise _not_found() from None
+        raise JobGone(job_id)
+    return await jobs.get(job_id)
 
 
 @router.post(
@@ -139,11 +113,7 @@ async def submit_job(request: Request, jobs: JobsDep) -> Response:
     else:
         assert body.data is not None
         data = body.data
-    try:
-        with _store_errors():
-            job_id, doc = await jobs.submit(data)
-    except JobGone:
-        raise ProblemException(503, "Service Unavailable", "the job store lost the job") from None
+    job_id, doc = await jobs.submit(data)
     return _json(doc, 202, {"Location": f"{router.prefix}/{job_id}"})
 
 
@@ -173,11 +143,7 @@ async def get_job(
     if match is None:
         return _json(doc)
     wait_s = min(float(match.group(1)), MAX_WAIT_S)
-    try:
-        with _store_errors():
-            doc = await jobs.wait(id, wait_s)
-    except JobGone:
-        raise _not_found() from None
+    doc = await jobs.wait(id, wait_s)
     return _json(doc, headers={"Preference-Applied": f"wait={match.group(1)}"})
 
 
@@ -196,11 +162,7 @@ async def get_job(
 async def cancel_job(jobs: JobsDep, id: JobId) -> Response:
     """Cancel a queued or running job (its running work stops within a second)."""
     await _doc(jobs, id)
-    try:
-        with _store_errors():
-            return _json(await jobs.cancel(id))
-    except JobGone:
-        raise _not_found() from None
+    return _json(await jobs.cancel(id))
 
 
 @router.api_route("/{id}", methods=["POST", "PUT", "PATCH", "OPTIONS"], include_in_schema=False)
@@ -247,7 +209,7 @@ async def job_events(jobs: JobsDep, id: JobId) -> Response:
                 return
             try:
                 doc = await jobs.wait(id, SSE_HEARTBEAT_S, since=last)
-            except (redis.RedisError, OSError):
+            except JobStoreUnavailable:
                 yield b'event: error\ndata: {"detail":"the job store is not answering"}\n\n'
                 return
             except JobGone:
@@ -284,11 +246,7 @@ async def job_events(jobs: JobsDep, id: JobId) -> Response:
 async def get_job_result(request: Request, jobs: JobsDep, id: JobId) -> Response:
     """The result of a succeeded job."""
     await _doc(jobs, id)
-    try:
-        with _store_errors():
-            found = await jobs.result(id)
-    except JobGone:
-        raise _not_found() from None
+    found = await jobs.result(id)
     if found is None:
         doc = await _doc(jobs, id)
         raise ProblemException(409, "Conflict", f"the job is {doc['status']}, not succeeded")

@@ -434,3 +434,75 @@ async def test_two_content_types_are_refused(
         r = await jobs_api.post(path, content=content, headers=headers)
         assert r.status_code == 415, (path, r.text)
         assert r.json()["type"] == "urn:gyrodrift:problem:unsupported-media-type"
+
+
+# -- a job's errors are the HTTP errors (review findings) -----------------------------------
+
+
+async def test_a_job_that_times_out_carries_the_problem_http_answers(
+    base: dict[str, Any],
+) -> None:
+    slow = copy.deepcopy(base)
+    slow["method"] = "numerical"
+    slow["output"] = {"t_s": [0.0, 1.0e7]}  # seconds of integration
+    async with make_api(compute_processes=1, compute_timeout_s=0.5, redis_url=None) as client:
+        over_http = await client.post("/v1/predictions", json=slow)
+        assert over_http.status_code == 503, over_http.text
+        r = await client.post("/v1/jobs", json={"kind": "prediction", "request": slow})
+        assert r.status_code == 202, r.text
+        doc = await _done(client, r.json()["id"])
+    assert doc["status"] == "failed"
+    assert doc["error"] == over_http.json()
+    assert doc["error"]["type"] == "urn:gyrodrift:problem:compute-timeout"
+
+
+def test_a_failed_jobs_problem_is_the_one_http_gives() -> None:
+    """``(and N more)`` and the error count, as app.http.errors writes them."""
+    from api_schemas import FieldError, InvalidRequest
+    from app.http.errors import problem_of
+    from app.jobs import work
+    from app.jobs.store import MemoryJobStore
+
+    errors = [FieldError(("body", "x", i), "bad", "value_error") for i in range(3)]
+    exc = InvalidRequest(errors, total=30)
+    store = MemoryJobStore(60)
+    fields = {"kind": "prediction", "status": "running", "run": "r1", "created_at": "now"}
+    assert store.create("j" * 64, fields, b"{}")
+    work.fail(store, "j" * 64, "r1", "prediction", exc)
+    error = orjson.loads((store.get("j" * 64) or {})["error"])
+    assert error == problem_of(exc).document()
+    assert error["status"] == 422 and error["detail"].endswith("(and 27 more)")
+    assert error["error_count"] == 30 and len(error["errors"]) == 3
+
+
+def test_job_errors_are_the_projects_and_are_mapped_once() -> None:
+    from app.http.errors import problem_of
+    from app.jobs.errors import JobGone, JobStoreUnavailable
+    from core.errors import GyrodriftError
+
+    assert issubclass(JobGone, GyrodriftError) and issubclass(JobStoreUnavailable, GyrodriftError)
+    assert problem_of(JobGone("x")).status == 404
+    unavailable = problem_of(JobStoreUnavailable())
+    assert unavailable.status == 503 and unavailable.headers == {"Retry-After": "2"}
+
+
+async def test_a_store_that_does_not_answer_is_a_503_with_retry_after(
+    jobs_api: httpx.AsyncClient, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import redis
+
+    store = jobs_api.app.state.jobs.store  # type: ignore[attr-defined]
+
+    def down(*_: Any) -> None:
+        raise redis.ConnectionError("connection refused")
+
+    monkeypatch.setattr(store, "get", down)
+    for method, path in (
+        ("GET", "/v1/jobs/" + "0" * 64),
+        ("GET", "/v1/jobs/" + "0" * 64 + "/result"),
+        ("DELETE", "/v1/jobs/" + "0" * 64),
+    ):
+        r = await jobs_api.request(method, path)
+        assert r.status_code == 503, (path, r.text)
+        assert r.headers["retry-after"] == "2"
+        assert r.headers["content-type"] == "application/problem+json"
