@@ -21,6 +21,7 @@ from app.compute.tasks import ComputeFailure
 from app.jobs import work
 from app.jobs.engine import CHUNK_TASK, QUEUE, SINGLE_TASK, make_celery
 from app.jobs.store import RedisJobStore
+from app.logs import configure_logging, logging_config
 from app.settings import Settings
 
 __all__ = ["main", "celery"]
@@ -62,12 +63,13 @@ def single_task(job_id: str, run: str) -> str:
 
 def main(argv: list[str] | None = None) -> None:
     concurrency = settings.jobs_worker_concurrency or os.cpu_count() or 1
-    logging.basicConfig(
-        level=settings.log_level.upper() if settings.log_level != "trace" else "DEBUG"
-    )
+    # The service's logging (JSON lines by default, GYRODRIFT_LOG_FORMAT / _LEVEL), as the web
+    # process has it; Celery's own loggers at the same level.
+    configure_logging(settings)
+    level = logging_config(settings)["loggers"]["gyrodrift"]["level"]
     args = [
         "worker",
-        f"--loglevel={'DEBUG' if settings.log_level == 'trace' else settings.log_level.upper()}",
+        f"--loglevel={level}",
         "--queues",
         QUEUE,
         "--concurrency",

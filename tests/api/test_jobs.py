@@ -506,3 +506,29 @@ async def test_a_store_that_does_not_answer_is_a_503_with_retry_after(
         assert r.status_code == 503, (path, r.text)
         assert r.headers["retry-after"] == "2"
         assert r.headers["content-type"] == "application/problem+json"
+
+
+def test_the_worker_logs_as_the_service_does() -> None:
+    """``python -m app.worker`` configures the project's logging (JSON lines), not its own."""
+    import subprocess
+    import sys
+
+    script = (
+        "import logging, app.worker as w\n"
+        "w.celery.worker_main = lambda args: print(' '.join(args))\n"
+        "w.main([])\n"
+        "logging.getLogger('gyrodrift.jobs').debug('a line from a worker')\n"
+    )
+    env = {
+        "PATH": "/usr/bin:/bin",
+        "GYRODRIFT_REDIS_URL": "redis://127.0.0.1:1/0",  # never reached
+        "GYRODRIFT_LOG_LEVEL": "trace",
+    }
+    done = subprocess.run(
+        [sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=60
+    )
+    assert done.returncode == 0, done.stderr
+    assert "--loglevel=DEBUG" in done.stdout
+    line = orjson.loads(done.stderr.strip().splitlines()[-1])
+    assert line["logger"] == "gyrodrift.jobs" and line["message"] == "a line from a worker"
+    assert line["level"] == "debug"
