@@ -14,6 +14,7 @@ from pydantic import BaseModel, Field, model_validator
 
 from api_schemas.parse import StrictModel
 from api_schemas.problem import Problem
+from api_schemas.response import AxisSeries
 
 __all__ = [
     "JobKind",
@@ -152,18 +153,12 @@ class SweepRequest(StrictModel):
         return self
 
 
-class AxisLists(BaseModel):
-    x: list[float]
-    y: list[float]
-    z: list[float]
-
-
 class SweepCase(BaseModel):
     values: dict[str, Any] = Field(description="What this case set: path -> value.")
     t_s: list[float]
     nu_rad_s: list[float]
     rotation_angle_rad: list[float]
-    drift_angle_rad: AxisLists
+    drift_angle_rad: AxisSeries
 
 
 class SweepResult(BaseModel):

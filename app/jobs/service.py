@@ -36,7 +36,7 @@ from app.http.body import ReceivedBody
 from app.jobs import work
 from app.jobs.engine import CHUNK_TASK, QUEUE, SINGLE_TASK, make_celery, task_id
 from app.jobs.errors import JobGone, JobStoreUnavailable
-from app.jobs.store import JobStore, MemoryJobStore, RedisJobStore
+from app.jobs.store import RESTARTABLE, JobStore, MemoryJobStore, RedisJobStore
 from app.jobs.sweep import chunk_bounds, compute_chunk
 from app.jobs.sweep_plan import SweepPlan, build_plan, plan_from_json
 from app.metrics import JOB_DURATION, JOB_QUEUE_DEPTH, JOBS_BY_STATUS
@@ -264,7 +264,7 @@ class JobService:
         canonical = {"v": JOB_ID_VERSION, "kind": kind, "request": request}
         job_id = hashlib.sha256(orjson.dumps(canonical, option=orjson.OPT_SORT_KEYS)).hexdigest()
         existing = await self._call(self.store.get, job_id)
-        if existing is not None and existing["status"] not in ("failed", "cancelled"):
+        if existing is not None and existing["status"] not in RESTARTABLE:
             return job_id, job_document(job_id, existing)
 
         chunks, cases, chunk_size = 0, 0, 0
@@ -434,6 +434,4 @@ class JobService:
             with contextlib.suppress(asyncio.CancelledError):
                 await self._metrics_task
         await self.backend.close()
-        close = getattr(self.store, "close", None)
-        if close is not None:
-            await anyio.to_thread.run_sync(close)
+        await anyio.to_thread.run_sync(self.store.close)

@@ -58,6 +58,9 @@ class JobStore(Protocol):
 
     def drain_durations(self) -> list[tuple[str, float]]: ...
 
+    def close(self) -> None:
+        """Release the store's connections (the service's shutdown)."""
+
     def queue_depth(self) -> int | None: ...
 
 

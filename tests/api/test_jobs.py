@@ -532,3 +532,23 @@ def test_the_worker_logs_as_the_service_does() -> None:
     line = orjson.loads(done.stderr.strip().splitlines()[-1])
     assert line["logger"] == "gyrodrift.jobs" and line["message"] == "a line from a worker"
     assert line["level"] == "debug"
+
+
+async def test_one_name_for_each_thing_in_the_jobs_contract(jobs_api: httpx.AsyncClient) -> None:
+    """A sweep case's drift angles are the prediction's ``AxisSeries`` (no look-alike
+    component); the store protocol closes; the restartable statuses are spelled once."""
+    import inspect
+
+    from api_schemas import AxisSeries
+    from api_schemas.jobs import SweepCase
+    from app.compute import tasks
+    from app.jobs import service, store
+
+    assert SweepCase.model_fields["drift_angle_rad"].annotation is AxisSeries
+    schemas = (await jobs_api.get("/openapi.json")).json()["components"]["schemas"]
+    assert "AxisLists" not in schemas
+    ref = schemas["SweepCase"]["properties"]["drift_angle_rad"]["$ref"]
+    assert ref == "#/components/schemas/AxisSeries"
+    assert "close" in vars(store.JobStore)
+    assert '("failed", "cancelled")' not in inspect.getsource(service)
+    assert not hasattr(tasks, "ping")  # a job nothing called
