@@ -43,6 +43,7 @@ __all__ = [
     "prepare_file",
     "solve",
     "estimated_cost_s",
+    "ping",
     "sleep",
     "warm",
     "init_worker",
@@ -162,6 +163,11 @@ def solve(request: CoreRequest | Prepared, scratch: str, spill_bytes: int) -> So
     with os.fdopen(fd, "wb") as f:
         f.write(document)
     return Solved(Spilled(path, len(document)), method, compute_s, intervals)
+
+
+def ping() -> bool:
+    """A no-op job: shows that a worker answers."""
+    return True
 
 
 def sleep(seconds: float) -> float:

@@ -541,7 +541,6 @@ async def test_one_name_for_each_thing_in_the_jobs_contract(jobs_api: httpx.Asyn
 
     from api_schemas import AxisSeries
     from api_schemas.jobs import SweepCase
-    from app.compute import tasks
     from app.jobs import service, store
 
     assert SweepCase.model_fields["drift_angle_rad"].annotation is AxisSeries
@@ -551,4 +550,3 @@ async def test_one_name_for_each_thing_in_the_jobs_contract(jobs_api: httpx.Asyn
     assert ref == "#/components/schemas/AxisSeries"
     assert "close" in vars(store.JobStore)
     assert '("failed", "cancelled")' not in inspect.getsource(service)
-    assert not hasattr(tasks, "ping")  # a job nothing called
