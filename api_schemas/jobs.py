@@ -153,12 +153,19 @@ class SweepRequest(StrictModel):
         return self
 
 
+class AxisLists(AxisSeries):
+    # AxisSeries under the name the sweep contract has always had (an OpenAPI component that
+    # generated clients name): one definition of the fields, the contract unchanged. No
+    # docstring, so that the component's schema stays what it was.
+    pass
+
+
 class SweepCase(BaseModel):
     values: dict[str, Any] = Field(description="What this case set: path -> value.")
     t_s: list[float]
     nu_rad_s: list[float]
     rotation_angle_rad: list[float]
-    drift_angle_rad: AxisSeries
+    drift_angle_rad: AxisLists
 
 
 class SweepResult(BaseModel):

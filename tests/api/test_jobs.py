@@ -535,18 +535,21 @@ def test_the_worker_logs_as_the_service_does() -> None:
 
 
 async def test_one_name_for_each_thing_in_the_jobs_contract(jobs_api: httpx.AsyncClient) -> None:
-    """A sweep case's drift angles are the prediction's ``AxisSeries`` (no look-alike
-    component); the store protocol closes; the restartable statuses are spelled once."""
+    """A sweep case's drift angles are the prediction's ``AxisSeries`` fields under the
+    contract's name ``AxisLists`` (defined once); the store protocol closes; the restartable
+    statuses are spelled once."""
     import inspect
 
     from api_schemas import AxisSeries
     from api_schemas.jobs import SweepCase
     from app.jobs import service, store
 
-    assert SweepCase.model_fields["drift_angle_rad"].annotation is AxisSeries
+    lists = SweepCase.model_fields["drift_angle_rad"].annotation
+    assert isinstance(lists, type) and issubclass(lists, AxisSeries)
+    assert set(vars(lists).get("__annotations__", {})) == set()  # no fields of its own
     schemas = (await jobs_api.get("/openapi.json")).json()["components"]["schemas"]
-    assert "AxisLists" not in schemas
     ref = schemas["SweepCase"]["properties"]["drift_angle_rad"]["$ref"]
-    assert ref == "#/components/schemas/AxisSeries"
+    assert ref == "#/components/schemas/AxisLists"
+    assert schemas["AxisLists"]["properties"] == schemas["AxisSeries"]["properties"]
     assert "close" in vars(store.JobStore)
     assert '("failed", "cancelled")' not in inspect.getsource(service)
