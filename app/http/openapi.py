@@ -3,7 +3,7 @@
 ``predict_drift`` reads its body itself (to stream it under a size limit and parse it off the
 event loop), so FastAPI does not see ``PredictionRequest``; its schemas are added here, with
 ``Problem``, under ``components/schemas`` and the same clean names as the response models. The
-other raw-body routes add theirs with ``extend_openapi``; ``problem_response`` is the OpenAPI
+other raw-body routes add theirs with ``extend_openapi``; ``documented_problem`` is the OpenAPI
 response of an error (a ``Problem``) in every route's ``responses``.
 """
 
@@ -20,7 +20,7 @@ from pydantic.json_schema import models_json_schema
 from api_schemas import PROBLEM_MEDIA_TYPE, PredictionRequest, Problem
 from app.http.security import ApiKeys, Area
 
-__all__ = ["build_openapi", "extend_openapi", "problem_response", "API_DESCRIPTION"]
+__all__ = ["build_openapi", "extend_openapi", "documented_problem", "API_DESCRIPTION"]
 
 API_DESCRIPTION = """\
 Drift prediction of a three-axis gyrostabilized platform standing on the Earth, by the closed-form
@@ -62,7 +62,7 @@ client's plain, unauthenticated client calls them.
 """
 
 
-def problem_response(description: str) -> dict[str, Any]:
+def documented_problem(description: str) -> dict[str, Any]:
     """An error response of an operation, for its ``responses``: a ``Problem`` document."""
     schema = {"$ref": "#/components/schemas/Problem"}
     return {"description": description, "content": {PROBLEM_MEDIA_TYPE: {"schema": schema}}}

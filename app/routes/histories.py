@@ -22,7 +22,7 @@ from app.histories import (
 )
 from app.http.body import body_bytes, check_body_headers, read_limited_body
 from app.http.errors import ProblemException
-from app.http.openapi import problem_response
+from app.http.openapi import documented_problem
 from app.http.security import require_api_key
 
 __all__ = ["router", "StoredHistory"]
@@ -63,10 +63,10 @@ _REQUEST_BODY = {
     status_code=201,
     response_model=StoredHistory,
     responses={
-        401: problem_response("An API key is required and was missing or wrong."),
-        413: problem_response("The body is larger than the limit, or too large to keep."),
-        415: problem_response("The body is not text/csv."),
-        422: problem_response(
+        401: documented_problem("An API key is required and was missing or wrong."),
+        413: documented_problem("The body is larger than the limit, or too large to keep."),
+        415: documented_problem("The body is not text/csv."),
+        422: documented_problem(
             "Bad CSV (a cell not a number, times not strictly increasing, a component beyond "
             "+-1e4 m/s^2): the error names the line and the column."
         ),
@@ -113,9 +113,9 @@ async def upload_history(
     summary="Describe an uploaded history",
     response_model=StoredHistory,
     responses={
-        401: problem_response("An API key is required and was missing or wrong."),
-        404: problem_response("No history with this id is held (or it was evicted)."),
-        422: problem_response("Invalid parameters."),
+        401: documented_problem("An API key is required and was missing or wrong."),
+        404: documented_problem("No history with this id is held (or it was evicted)."),
+        422: documented_problem("Invalid parameters."),
     },
 )
 async def get_history(

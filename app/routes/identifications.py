@@ -21,7 +21,7 @@ from app.histories import resolve_history_ids
 from app.http.body import check_body_headers, read_limited_body
 from app.http.caching import etag, etag_matches, result_headers
 from app.http.errors import ProblemException
-from app.http.openapi import extend_openapi, problem_response
+from app.http.openapi import documented_problem, extend_openapi
 from app.http.security import require_api_key
 from app.identifications import IdentificationService, get_identification_service
 
@@ -38,15 +38,15 @@ IdentificationDep = Annotated[IdentificationService, Depends(get_identification_
 
 
 _ERRORS: dict[int | str, dict[str, Any]] = {
-    401: problem_response("An API key is required and was missing or wrong."),
-    413: problem_response("The body is larger than the configured limit."),
-    415: problem_response("The body is not plain JSON in UTF-8."),
-    422: problem_response(
+    401: documented_problem("An API key is required and was missing or wrong."),
+    413: documented_problem("The body is larger than the configured limit."),
+    415: documented_problem("The body is not plain JSON in UTF-8."),
+    422: documented_problem(
         "The request is invalid (no readings, a sigma <= 0, a term given twice, more unknowns "
         "than readings, mismatched lengths...) or needs more work than allowed; errors name "
         "each field."
     ),
-    503: problem_response(
+    503: documented_problem(
         "The computation overran the time limit, the service is overloaded, or a worker failed."
     ),
 }
@@ -117,8 +117,8 @@ async def identify_drift(
         200: {"model": Identification, "headers": _HEADERS, "description": "The fit."},
         304: {"description": "Not modified: If-None-Match names this identification."},
         401: _ERRORS[401],
-        404: problem_response("No identification with this id is cached."),
-        422: problem_response("Invalid parameters."),
+        404: documented_problem("No identification with this id is cached."),
+        422: documented_problem("Invalid parameters."),
     },
 )
 async def get_identification(

@@ -8,14 +8,13 @@ from typing import Annotated, Any
 
 import orjson
 from fastapi import APIRouter, Depends, FastAPI, Header, Path
-from pydantic.json_schema import models_json_schema
 from starlette.requests import Request
 from starlette.responses import Response, StreamingResponse
 
-from api_schemas import PROBLEM_MEDIA_TYPE
 from api_schemas.jobs import TERMINAL_STATUSES, Job, JobRequest, SweepRequest, SweepResult
 from app.http.body import check_json_body_headers, read_limited_body
 from app.http.errors import ProblemException
+from app.http.openapi import documented_problem, extend_openapi
 from app.http.security import require_api_key
 from app.jobs.errors import JobGone, JobStoreUnavailable
 from app.jobs.service import JobService
@@ -39,11 +38,6 @@ async def get_jobs(request: Request) -> JobService:
 
 JobsDep = Annotated[JobService, Depends(get_jobs)]
 JobId = Annotated[str, Path(description="Job id (SHA-256 hex of its parameters).")]
-_PROBLEM_REF = {"$ref": "#/components/schemas/Problem"}
-
-
-def _problem(description: str) -> dict[str, Any]:
-    return {"description": description, "content": {PROBLEM_MEDIA_TYPE: {"schema": _PROBLEM_REF}}}
 
 
 def _json(
@@ -74,9 +68,11 @@ async def _doc(jobs: JobService, job_id: str) -> dict[str, Any]:
             "description": "Accepted (or already known: the same parameters give the same job).",
             "headers": {"Location": {"description": "/v1/jobs/{id}", "schema": {"type": "string"}}},
         },
-        413: _problem("The body is larger than the configured limit."),
-        415: _problem("The body is not plain JSON."),
-        422: _problem("The request is invalid; errors name each field (body.request...)."),
+        413: documented_problem("The body is larger than the configured limit."),
+        415: documented_problem("The body is not plain JSON."),
+        422: documented_problem(
+            "The request is invalid; errors name each field (body.request...)."
+        ),
     },
     openapi_extra={
         "requestBody": {
@@ -124,9 +120,9 @@ async def submit_job(request: Request, jobs: JobsDep) -> Response:
     response_model=None,
     responses={
         200: {"model": Job, "description": "The job document."},
-        404: _problem("No such job (or it expired)."),
-        422: _problem("Invalid parameters."),
-        503: _problem("The job store (Redis) is not answering (Retry-After)."),
+        404: documented_problem("No such job (or it expired)."),
+        422: documented_problem("Invalid parameters."),
+        503: documented_problem("The job store (Redis) is not answering (Retry-After)."),
     },
 )
 async def get_job(
@@ -154,9 +150,9 @@ async def get_job(
     response_model=None,
     responses={
         200: {"model": Job, "description": "The job, cancelled (or already finished)."},
-        404: _problem("No such job."),
-        422: _problem("Invalid parameters."),
-        503: _problem("The job store (Redis) is not answering (Retry-After)."),
+        404: documented_problem("No such job."),
+        422: documented_problem("Invalid parameters."),
+        503: documented_problem("The job store (Redis) is not answering (Retry-After)."),
     },
 )
 async def cancel_job(jobs: JobsDep, id: JobId) -> Response:
@@ -185,9 +181,9 @@ async def job_other_methods(id: JobId) -> Response:
             "succeeded, failed, cancelled; data: the job document), until the job ends.",
             "content": {"text/event-stream": {"schema": {"type": "string"}}},
         },
-        404: _problem("No such job."),
-        422: _problem("Invalid parameters."),
-        503: _problem("The job store (Redis) is not answering (Retry-After)."),
+        404: documented_problem("No such job."),
+        422: documented_problem("Invalid parameters."),
+        503: documented_problem("The job store (Redis) is not answering (Retry-After)."),
     },
 )
 async def job_events(jobs: JobsDep, id: JobId) -> Response:
@@ -237,10 +233,10 @@ async def job_events(jobs: JobsDep, id: JobId) -> Response:
                 CSV_MEDIA_TYPE: {"schema": {"type": "string"}},
             },
         },
-        404: _problem("No such job, or its result is no longer held."),
-        422: _problem("Invalid parameters."),
-        503: _problem("The job store (Redis) is not answering (Retry-After)."),
-        409: _problem("The job has not succeeded (yet): see its status."),
+        404: documented_problem("No such job, or its result is no longer held."),
+        422: documented_problem("Invalid parameters."),
+        503: documented_problem("The job store (Redis) is not answering (Retry-After)."),
+        409: documented_problem("The job has not succeeded (yet): see its status."),
     },
 )
 async def get_job_result(request: Request, jobs: JobsDep, id: JobId) -> Response:
@@ -262,28 +258,23 @@ async def get_job_result(request: Request, jobs: JobsDep, id: JobId) -> Response
 
 
 def install_openapi(app: FastAPI) -> None:
-    """Add the jobs contract's schemas (JobRequest, SweepRequest, SweepResult...) to OpenAPI."""
+    """Add the jobs contract's schemas (JobRequest, SweepRequest, SweepResult...) to OpenAPI,
+    with ``JobRequest.request`` as what it is: one of the three requests, by kind."""
+    extend_openapi(app, [JobRequest, SweepRequest, SweepResult])
     previous: Callable[[], dict[str, Any]] = app.openapi
 
     def document() -> dict[str, Any]:
         doc = previous()
-        schemas = doc.setdefault("components", {}).setdefault("schemas", {})
-        if "JobRequest" not in schemas:
-            _, top = models_json_schema(
-                [(m, "validation") for m in (JobRequest, SweepRequest, SweepResult)],
-                ref_template="#/components/schemas/{model}",
-            )
-            for name, schema in top.get("$defs", {}).items():
-                schemas.setdefault(name, schema)
-            # request: by kind, one of these (validated by kind on submission)
-            kinds = ["PredictionRequest", "IdentificationRequest", "SweepRequest"]
-            schemas["JobRequest"]["properties"]["request"] = {
-                "description": "A PredictionRequest, an IdentificationRequest or a "
-                "SweepRequest, by kind.",
-                "anyOf": [
-                    {"$ref": f"#/components/schemas/{name}"} for name in kinds if name in schemas
-                ],
-            }
+        schemas = doc["components"]["schemas"]
+        kinds = ["PredictionRequest", "IdentificationRequest", "SweepRequest"]
+        schemas["JobRequest"]["properties"]["request"] = {
+            "description": (
+                "A PredictionRequest, an IdentificationRequest or a SweepRequest, by kind."
+            ),
+            "anyOf": [
+                {"$ref": f"#/components/schemas/{name}"} for name in kinds if name in schemas
+            ],
+        }
         return doc
 
     app.openapi = document  # type: ignore[method-assign]

@@ -9,7 +9,7 @@ from starlette.responses import Response
 
 from app.deps import ServiceDep
 from app.http.errors import ProblemException
-from app.http.openapi import problem_response
+from app.http.openapi import documented_problem
 from app.http.security import require_api_key
 from app.predictions import PredictionService
 from app.render.csv_format import DisplayUnits
@@ -44,9 +44,9 @@ def _responses(fmt: PlotFormat) -> dict[int | str, dict[str, Any]]:
             "description": f"The plot ({fmt.upper()}).",
             "content": {_MEDIA[fmt]: {"schema": {"type": "string", "format": "binary"}}},
         },
-        401: problem_response("An API key is required and was missing or wrong."),
-        404: problem_response("No prediction (or reference) with this id is cached."),
-        422: problem_response("Invalid parameters."),
+        401: documented_problem("An API key is required and was missing or wrong."),
+        404: documented_problem("No prediction (or reference) with this id is cached."),
+        422: documented_problem("Invalid parameters."),
     }
 
 

@@ -15,7 +15,7 @@ from app.histories import resolve_history_ids
 from app.http.body import check_body_headers, read_limited_body
 from app.http.caching import etag, etag_matches, result_headers
 from app.http.errors import ProblemException
-from app.http.openapi import problem_response
+from app.http.openapi import documented_problem
 from app.http.security import require_api_key
 from app.predictions import PredictionService
 from app.render.csv_format import (
@@ -129,14 +129,14 @@ _RESULT_DESCRIPTION = (
             "headers": _RESULT_HEADERS,
             "content": _CSV_CONTENT,
         },
-        413: problem_response("The body is larger than the configured limit."),
-        415: problem_response(
+        413: documented_problem("The body is larger than the configured limit."),
+        415: documented_problem(
             "The body is not plain JSON: another media type, a charset other than UTF-8, or a "
             "Content-Encoding (gzip...)."
         ),
-        401: problem_response("An API key is required and was missing or wrong."),
-        422: problem_response("The request is invalid; errors name each field and the reason."),
-        503: problem_response(
+        401: documented_problem("An API key is required and was missing or wrong."),
+        422: documented_problem("The request is invalid; errors name each field and the reason."),
+        503: documented_problem(
             "The computation overran the compute time limit and was stopped (compute-timeout), "
             "the admission queues are full (overloaded, with Retry-After), or a worker process "
             "failed (worker-failed, with Retry-After: retry)."
@@ -176,9 +176,9 @@ async def predict_drift(
             "content": _CSV_CONTENT,
         },
         304: {"description": "Not modified: If-None-Match names this prediction."},
-        401: problem_response("An API key is required and was missing or wrong."),
-        404: problem_response("No prediction with this id is cached."),
-        422: problem_response("Invalid parameters."),
+        401: documented_problem("An API key is required and was missing or wrong."),
+        404: documented_problem("No prediction with this id is cached."),
+        422: documented_problem("Invalid parameters."),
     },
 )
 async def get_prediction(
