@@ -10,6 +10,7 @@ from api_schemas.cache_key import DOCUMENT_VERSION, cache_key
 from api_schemas.encode import encode_prediction
 from api_schemas.errors import FieldError, InvalidRequest, invalid_request_from_core
 from api_schemas.examples import SEED_SCENARIO_REQUEST
+from api_schemas.histories import ParsedHistory, StoredHistory, parse_history_csv
 from api_schemas.jobs import Job, JobRequest, SweepRequest, SweepResult
 from api_schemas.limits import Limits
 from api_schemas.problem import PROBLEM_MEDIA_TYPE, PROBLEM_TYPES, Problem, ProblemFieldError
@@ -27,6 +28,9 @@ from api_schemas.response import AxisSeries, Comparison, Health, Interval, Predi
 from api_schemas.to_core import CoreRequest, output_grid, to_core_request
 
 __all__ = [
+    "ParsedHistory",
+    "StoredHistory",
+    "parse_history_csv",
     "Job",
     "JobRequest",
     "SweepRequest",

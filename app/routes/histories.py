@@ -7,25 +7,19 @@ from typing import Annotated, Any
 import orjson
 from fastapi import APIRouter, Depends, Query
 from fastapi import Path as PathParam
-from pydantic import BaseModel, Field
 from starlette.requests import Request
 from starlette.responses import Response
 
+from api_schemas.histories import StoredHistory, parse_history_csv
 from api_schemas.units import AccelerationUnit
 from app.deps import ServiceDep
-from app.histories import (
-    decode_history,
-    encode_history,
-    history_key,
-    parse_history_csv,
-    stored_history,
-)
+from app.histories import decode_history, encode_history, history_key, stored_history
 from app.http.body import body_bytes, check_body_headers, read_limited_body
 from app.http.errors import ProblemException
 from app.http.openapi import documented_problem
 from app.http.security import require_api_key
 
-__all__ = ["router", "StoredHistory"]
+__all__ = ["router"]
 
 router = APIRouter(
     prefix="/v1/histories",
@@ -34,17 +28,6 @@ router = APIRouter(
 )
 
 _EXAMPLE_CSV = "t_s,a_n_g,a_e_g,a_d_g\n0,0,0,-1\n10,0.001,0,-1\n20,0,0.001,-1\n"
-
-
-class StoredHistory(BaseModel):
-    """An uploaded history: name it in a prediction as ``acceleration.history_id``."""
-
-    id: str = Field(description="SHA-256 (hex) of the unit and samples: the history_id.")
-    samples: int = Field(description="Number of samples.")
-    t_start_s: float = Field(description="First sample time, s.")
-    t_end_s: float = Field(description="Last sample time, s.")
-    unit: AccelerationUnit = Field(description="Unit of the components, as uploaded.")
-
 
 _REQUEST_BODY = {
     "required": True,
