@@ -41,6 +41,7 @@ from core.errors import GyrodriftError
 __all__ = [
     "prepare",
     "prepare_file",
+    "predict",
     "solve",
     "estimated_cost_s",
     "ping",
@@ -121,6 +122,20 @@ def prepare_file(body_path: str, scratch: str, limits: Limits) -> Prepared:
     return Prepared(request.key, estimated_cost_s(request), path)
 
 
+def predict(request: CoreRequest) -> core.DriftSolution:
+    """The core's solution of ``request`` (its method, tolerance, representation): what a
+    prediction without ``compare`` computes, and each case of a sweep (so that a sweep's results
+    equal those of its cases sent one by one). Raises what the core raises; callers run it under
+    ``contract_errors``."""
+    return core.predict(
+        request.model,
+        request.t_s,
+        request.solver,
+        tolerance=request.tolerance,
+        representation=request.representation,
+    )
+
+
 def _solve(request: CoreRequest) -> tuple[bytes, str, int | None]:
     """The document, the method that produced its numbers, and its analytic interval count."""
     comparison = None
@@ -134,13 +149,7 @@ def _solve(request: CoreRequest) -> tuple[bytes, str, int | None]:
         )
         solution = comparison.solution
     else:
-        solution = core.predict(
-            request.model,
-            request.t_s,
-            request.solver,
-            tolerance=request.tolerance,
-            representation=request.representation,
-        )
+        solution = predict(request)
     intervals = len(solution.intervals) if solution.method == "analytic" else None
     return encode_prediction(request, solution, comparison), solution.method, intervals
 

@@ -1,9 +1,9 @@
 """Running a sweep and assembling its result: one chunk of cases, the chunks, the document, CSV.
 
-Each case is computed exactly as ``POST /v1/predictions`` would compute the merged request (parse,
-``to_core_request``, ``core.predict`` on the case's own output grid), and its values are read at
-the report times: the results equal those of the same cases sent one by one. What the cases are
-is the plan's (``app.jobs.sweep_plan``).
+Each case is computed by the functions ``POST /v1/predictions`` runs on the merged request
+(``app.compute.tasks``: ``prepare``, then ``predict`` on the case's own output grid), and its
+values are read at the report times: the results equal those of the same cases sent one by one.
+What the cases are is the plan's (``app.jobs.sweep_plan``).
 
 The core has no batched form of ``predict`` (one model per call), so a chunk is a loop over its
 cases; what chunking saves is the per-task transport and bookkeeping, not numerics.
@@ -19,10 +19,9 @@ from typing import Any
 import numpy as np
 import orjson
 
-import core
 from api_schemas import InvalidRequest, Limits
-from app.compute.tasks import contract_errors
-from app.jobs.sweep_plan import AXES, SweepPlan, case_request, core_of, relocated, report_indices
+from app.compute.tasks import contract_errors, predict, prepare
+from app.jobs.sweep_plan import AXES, SweepPlan, case_request, relocated, report_indices
 
 __all__ = ["compute_chunk", "chunk_bounds", "assemble", "sweep_csv"]
 
@@ -33,15 +32,9 @@ __all__ = ["compute_chunk", "chunk_bounds", "assemble", "sweep_csv"]
 def _case_row(plan: SweepPlan, i: int, limits: Limits) -> bytes:
     request, values = case_request(plan, i)
     try:
-        req = core_of(request, limits)
+        req = prepare(orjson.dumps(request), limits)
         with contract_errors():
-            solution = core.predict(
-                req.model,
-                req.t_s,
-                req.solver,
-                tolerance=req.tolerance,
-                representation=req.representation,
-            )
+            solution = predict(req)
         idx = report_indices(req, plan.report_times_s)
     except InvalidRequest as exc:
         raise relocated(exc, ("case", i)) from None

@@ -21,10 +21,9 @@ from pydantic import ValidationError
 
 from api_schemas import FieldError, InvalidRequest, Limits
 from api_schemas.jobs import SweepRequest
-from api_schemas.request import parse_prediction_request
-from api_schemas.to_core import CoreRequest, to_core_request
+from api_schemas.to_core import CoreRequest
 from api_schemas.units import M_S2_PER_ACCELERATION_UNIT, RAD_S_PER_RATE_UNIT
-from app.compute.tasks import contract_errors
+from app.compute.tasks import prepare
 
 __all__ = [
     "SweepPlan",
@@ -33,7 +32,6 @@ __all__ = [
     "set_path",
     "merge_patch",
     "plan_from_json",
-    "core_of",
     "relocated",
     "report_indices",
     "AXES",
@@ -129,11 +127,6 @@ def _leaves(tree: Any, prefix: str = "") -> Iterator[tuple[str, Any]]:
 
 
 # -- validation -------------------------------------------------------------------------------
-
-
-def core_of(request: dict[str, Any], limits: Limits) -> CoreRequest:
-    with contract_errors():
-        return to_core_request(parse_prediction_request(orjson.dumps(request), limits), limits)
 
 
 def relocated(exc: InvalidRequest, loc: Loc, inner: bool = True) -> InvalidRequest:
@@ -242,7 +235,7 @@ def build_plan(
         invalid = InvalidRequest.from_validation_error(exc)
         raise relocated(invalid, _ROOT) from None
     try:
-        base_core = core_of(sweep.base, limits)
+        base_core = prepare(orjson.dumps(sweep.base), limits)
     except InvalidRequest as exc:
         raise relocated(exc, (*_ROOT, "base")) from None
     report_indices(base_core, sweep.report_times_s)
@@ -262,7 +255,7 @@ def build_plan(
         _check_count(len(sweep.cases), max_cases, (*_ROOT, "cases"))
         for i, patch in enumerate(sweep.cases):
             try:
-                core_of(merge_patch(sweep.base, patch), limits)
+                prepare(orjson.dumps(merge_patch(sweep.base, patch)), limits)
             except InvalidRequest as exc:
                 raise relocated(exc, (*_ROOT, "cases", i)) from None
         return SweepPlan(
@@ -316,7 +309,7 @@ def build_plan(
         **common,  # type: ignore[arg-type]
     )
     try:
-        core_of(case_request(plan, 0)[0], limits)
+        prepare(orjson.dumps(case_request(plan, 0)[0]), limits)
     except InvalidRequest as exc:
         raise relocated(exc, (*_ROOT, "monte_carlo")) from None
     return plan
@@ -336,7 +329,7 @@ def _check_case(
     except PathError as exc:
         raise InvalidRequest.at((*loc, "path"), str(exc), "invalid_path") from None
     try:
-        core_of(request, limits)
+        prepare(orjson.dumps(request), limits)
     except InvalidRequest as exc:
         # Unknown names land at the path, bad values at the value.
         unknown = any(e.type == "extra_forbidden" for e in exc.errors)

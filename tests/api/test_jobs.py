@@ -553,3 +553,31 @@ async def test_one_name_for_each_thing_in_the_jobs_contract(jobs_api: httpx.Asyn
     assert schemas["AxisLists"]["properties"] == schemas["AxisSeries"]["properties"]
     assert "close" in vars(store.JobStore)
     assert '("failed", "cancelled")' not in inspect.getsource(service)
+    from app.jobs import backends
+
+    assert '("failed", "cancelled")' not in inspect.getsource(backends)
+
+
+def test_a_sweep_case_runs_the_functions_a_prediction_runs(base: dict[str, Any]) -> None:
+    """The promise that a sweep's results equal its cases sent one by one is kept by one
+    computation, not a copy: a case is ``tasks.prepare`` then ``tasks.predict``, the same
+    ``predict`` ``POST /v1/predictions`` solves with (when it does not compare)."""
+    import inspect
+
+    from api_schemas import Limits
+    from app.compute import tasks
+    from app.jobs import sweep, sweep_plan
+
+    assert sweep.predict is tasks.predict and sweep.prepare is tasks.prepare
+    assert sweep_plan.prepare is tasks.prepare
+    for module in (sweep, sweep_plan):
+        source = inspect.getsource(module)
+        assert "core.predict(" not in source and "to_core_request(" not in source
+    assert "predict(request)" in inspect.getsource(tasks._solve)
+
+    limits = Limits()
+    request = tasks.prepare(orjson.dumps(base), limits)
+    document = orjson.loads(tasks._solve(request)[0])
+    solution = tasks.predict(request)
+    assert document["method"] == solution.method
+    assert document["t_s"] == solution.t_s.tolist()
