@@ -7,9 +7,10 @@ from typing import Annotated
 from fastapi import Depends
 from starlette.requests import Request
 
+from app.identifications import IdentificationService
 from app.predictions import PredictionService
 
-__all__ = ["ServiceDep"]
+__all__ = ["ServiceDep", "IdentificationDep"]
 
 
 async def get_service(request: Request) -> PredictionService:
@@ -19,3 +20,11 @@ async def get_service(request: Request) -> PredictionService:
 
 
 ServiceDep = Annotated[PredictionService, Depends(get_service)]
+
+
+async def get_identifications(request: Request) -> IdentificationService:
+    identifications: IdentificationService = request.app.state.identifications
+    return identifications
+
+
+IdentificationDep = Annotated[IdentificationService, Depends(get_identifications)]

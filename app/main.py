@@ -17,6 +17,7 @@ from app.http.errors import install_error_handlers
 from app.http.middleware import REQUEST_ID_HEADER, RequestFraming, RequestObservation
 from app.http.openapi import API_DESCRIPTION, build_openapi
 from app.http.security import ApiKeys
+from app.identifications import IdentificationService
 from app.jobs.service import JobService
 from app.logs import configure_logging
 from app.metrics import mark_process_dead
@@ -75,6 +76,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             await pool.warm_up()
             cache = _cache(settings)
             app.state.service = PredictionService(settings, cache, pool)
+            app.state.identifications = IdentificationService(app.state.service)
             jobs = JobService(settings, app.state.service)
             app.state.jobs = jobs
             await jobs.start()

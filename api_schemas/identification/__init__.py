@@ -28,11 +28,13 @@ from api_schemas.identification.request import (
 from api_schemas.identification.response import Identification, TestPlan
 from api_schemas.identification.to_core import (
     CoreIdentification,
+    IdentificationKind,
     identification_invalid_request,
     to_core_identification,
 )
 
 __all__ = [
+    "IdentificationKind",
     "IDENTIFICATION_VERSION",
     "MAX_EXPERIMENTS",
     "IdentificationRequest",

@@ -38,6 +38,7 @@ from core import identify as ci
 from core.arrays import BoolArray, FloatArray
 
 __all__ = [
+    "IdentificationKind",
     "IDENTIFICATION_VERSION",
     "CoreIdentification",
     "to_core_identification",
@@ -45,12 +46,16 @@ __all__ = [
 ]
 
 
+IdentificationKind = Literal["identification", "test_plan"]
+"""What a request of this contract asks for: an identification, or a test plan."""
+
+
 @dataclass(frozen=True)
 class CoreIdentification:
     """A validated identification (or test plan) request in core terms, with its cache key."""
 
     key: str
-    kind: Literal["identification", "test_plan"]
+    kind: IdentificationKind
     problem: ci.IdentificationProblem
     units: FloatArray
     term_units: FloatArray
@@ -275,7 +280,7 @@ def to_core_identification(
     site, gravity = _site_and_gravity(req)
     found = _Experiments(limits.max_output_points)
     if isinstance(req, IdentificationRequest):
-        kind: Literal["identification", "test_plan"] = "identification"
+        kind: IdentificationKind = "identification"
         for i, e in enumerate(req.experiments):
             loc: tuple[str | int, ...] = ("body", "experiments", i)
             found.add(loc, _measured(e, loc, limits, notes))

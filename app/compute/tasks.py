@@ -1,4 +1,6 @@
-"""The jobs of one prediction, as plain functions a worker process (or a thread) runs.
+"""The jobs that run in the pool, as plain functions a worker process (or a thread) runs: a
+prediction's, and an identification's or a test plan's (``prepare_identification``,
+``solve_identification``, ``solve_test_plan``).
 
 ``prepare``: body -> validated core request with its cache key and estimated cost (JSON parsing
 and validation hold the GIL: a large body is prepared in a worker from its file by
@@ -20,7 +22,7 @@ import signal
 import tempfile
 import time
 import traceback
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -36,11 +38,25 @@ from api_schemas import (
     parse_prediction_request,
     to_core_request,
 )
+from api_schemas.identification import (
+    CoreIdentification,
+    IdentificationKind,
+    encode_identification,
+    encode_test_plan,
+    identification_invalid_request,
+    parse_identification_request,
+    parse_test_plan_request,
+    to_core_identification,
+)
+from core import identify as ci
 from core.errors import GyrodriftError
 
 __all__ = [
     "prepare",
     "prepare_file",
+    "prepare_identification",
+    "solve_identification",
+    "solve_test_plan",
     "predict",
     "solve",
     "estimated_cost_s",
@@ -94,18 +110,43 @@ def estimated_cost_s(request: CoreRequest | Prepared) -> float:
 
 
 @contextmanager
-def contract_errors() -> Iterator[None]:
+def contract_errors(
+    locate: Callable[[core.InputError], InvalidRequest] = invalid_request_from_core,
+) -> Iterator[None]:
     """What a job may raise, and only that: the contract's ``InvalidRequest`` (a core
-    ``InputError`` reported at its request field), or ``ComputeFailure`` (a bug, carried back as
-    its traceback). Both pickle, so they cross the process boundary intact."""
+    ``InputError`` reported at its request field by ``locate``: a prediction's by default), or
+    ``ComputeFailure`` (a bug, carried back as its traceback). Both pickle, so they cross the
+    process boundary intact."""
     try:
         yield
     except (InvalidRequest, ComputeFailure):
         raise
     except core.InputError as exc:
-        raise invalid_request_from_core(exc) from None
+        raise locate(exc) from None
     except Exception:
         raise ComputeFailure(traceback.format_exc()) from None
+
+
+def prepare_identification(
+    body: bytes, limits: Limits, kind: IdentificationKind
+) -> CoreIdentification:
+    """An identification or test-plan body, parsed, validated and converted (no numerics)."""
+    with contract_errors(identification_invalid_request):
+        if kind == "identification":
+            return to_core_identification(parse_identification_request(body, limits), limits)
+        return to_core_identification(parse_test_plan_request(body, limits), limits)
+
+
+def solve_identification(request: CoreIdentification) -> bytes:
+    """The ``Identification`` document of a prepared request."""
+    with contract_errors(identification_invalid_request):  # WorkLimitError included
+        return encode_identification(request, ci.identify(request.problem, request.units))
+
+
+def solve_test_plan(request: CoreIdentification) -> bytes:
+    """The ``TestPlan`` document of a prepared request."""
+    with contract_errors(identification_invalid_request):
+        return encode_test_plan(request, ci.plan_test(request.problem, request.units))
 
 
 def prepare(body: bytes, limits: Limits) -> CoreRequest:

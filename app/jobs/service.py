@@ -190,9 +190,7 @@ class JobService:
             if kind == "prediction":
                 tasks.prepare(body, self.limits)
             else:
-                from app import identifications
-
-                identifications.prepare(body, self.limits, "identification")
+                tasks.prepare_identification(body, self.limits, "identification")
         except InvalidRequest as exc:
             raise _relocated(exc, ("body", "request")) from None
 

@@ -70,10 +70,7 @@ def run_single(kind: JobKind, request: dict[str, Any], limits: Limits) -> bytes:
         solved = tasks.solve(tasks.prepare(body, limits), "/tmp", 1 << 62)
         assert isinstance(solved.document, bytes)
         return solved.document
-    from app import identifications  # only when asked: it imports the web layer's types
-
-    prepared = identifications.prepare(body, limits, "identification")
-    return identifications.solve_identification(prepared)
+    return tasks.solve_identification(tasks.prepare_identification(body, limits, "identification"))
 
 
 def chunk_range(job: dict[str, str], chunk: int) -> tuple[int, int]:

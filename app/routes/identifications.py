@@ -16,14 +16,13 @@ from api_schemas.identification import (
     TestPlanRequest,
 )
 from app.cache.tiered import Layer
-from app.deps import ServiceDep
+from app.deps import IdentificationDep, ServiceDep
 from app.histories import resolve_history_ids
 from app.http.body import check_body_headers, read_limited_body
 from app.http.caching import etag, etag_matches, result_headers
 from app.http.errors import ProblemException
 from app.http.openapi import documented_problem, extend_openapi
 from app.http.security import require_api_key
-from app.identifications import IdentificationService, get_identification_service
 
 __all__ = ["router", "plans", "install_openapi"]
 
@@ -34,7 +33,6 @@ router = APIRouter(
 plans = APIRouter(
     prefix="/v1/test-plans", tags=["identification"], dependencies=[Depends(require_api_key("v1"))]
 )
-IdentificationDep = Annotated[IdentificationService, Depends(get_identification_service)]
 
 
 _ERRORS: dict[int | str, dict[str, Any]] = {
