@@ -8,7 +8,7 @@ Redis itself answers (``WRONGTYPE`` on a key of another type, ``OOM``, a read-on
 the server is up: that call fails alone and the breaker stays closed.
 
 Nothing read from Redis is trusted: a value that is not the document of its key (see
-``app.cache.is_prediction_document``), or a key of another type, is a miss (metric result
+``app.cache.is_framed_document``), or a key of another type, is a miss (metric result
 ``invalid``), deleted, and overwritten when the result is computed again.
 """
 
@@ -27,7 +27,7 @@ from redis.exceptions import ConnectionError as RedisConnectionError
 from redis.exceptions import RedisError, ResponseError
 from redis.exceptions import TimeoutError as RedisTimeoutError
 
-from app.cache.tiered import is_prediction_document
+from app.cache.tiered import is_framed_document
 from app.metrics import CACHE_LOOKUPS, CACHE_WRITES, REDIS_AVAILABLE
 
 __all__ = ["CircuitBreaker", "RedisByteCache"]
@@ -120,7 +120,7 @@ class RedisByteCache:
         timeout_s: float,
         retry_s: float,
         prefix: str = "gyrodrift:",
-        validate: Validator = is_prediction_document,
+        validate: Validator = is_framed_document,
     ) -> None:
         self.ttl_s = ttl_s
         self.validate = validate

@@ -1,4 +1,5 @@
-"""Result cache: serialized ``Prediction`` documents by cache key, and single-flight.
+"""Result cache: the served documents (predictions, identifications, uploaded histories) by their
+id, and single-flight.
 
 ``ByteCache`` is the interface every layer implements: the in-process LRU here, Redis in
 ``app.cache.redis``. ``TieredCache`` puts the LRU in front of the shared layer and says which
@@ -30,7 +31,7 @@ __all__ = [
     "ServedDocument",
     "SingleFlight",
     "is_key",
-    "is_prediction_document",
+    "is_framed_document",
 ]
 
 Layer = Literal["memory", "redis"]
@@ -45,11 +46,12 @@ def is_key(key: str) -> bool:
     return _KEY.fullmatch(key) is not None
 
 
-def is_prediction_document(key: str, value: bytes) -> bool:
-    """Whether ``value`` looks like the ``Prediction`` document of ``key``, checked cheaply.
+def is_framed_document(key: str, value: bytes) -> bool:
+    """Whether ``value`` looks like the document stored under ``key``, checked cheaply.
 
-    The document is written by ``api_schemas.encode_prediction`` (orjson, no whitespace) with
-    ``id`` as its first member, so it starts with ``{"id":"<key>",`` and ends with ``}``. That
+    Every document the cache holds (a prediction, an identification, a stored history) is written
+    by orjson, no whitespace, with ``id`` as its first member, so it starts with
+    ``{"id":"<key>",`` and ends with ``}``. That
     refuses anything else stored under the key (garbage, another program's value, a value cut
     short) in microseconds whatever its size; parsing it (orjson, about 110 MB/s on a float-array
     document: 150 ms on the event loop for a 16 MiB one) would cost far more on every hit and
@@ -150,7 +152,7 @@ class TieredCache:
     """The in-process LRU in front of an optional shared layer (Redis).
 
     A hit in the shared layer is copied into the LRU; a ``put`` goes to both. The shared layer
-    answers only documents that pass ``is_prediction_document`` for their key (it checks them).
+    answers only documents that pass ``is_framed_document`` for their key (it checks them).
     """
 
     def __init__(self, memory: LruByteCache, shared: SharedByteCache | None = None) -> None:

@@ -20,7 +20,7 @@ import redis
 import redis.asyncio as aioredis
 
 from app.cache.redis import CircuitBreaker, RedisByteCache
-from app.cache.tiered import is_prediction_document
+from app.cache.tiered import is_framed_document
 from app.metrics import CACHE_LOOKUPS
 from tests.api.conftest import make_api
 from tests.e2e.conftest import free_port
@@ -233,7 +233,7 @@ KEY = "ab" * 32
 
 def test_a_prediction_document_is_recognised_by_its_id_and_framing() -> None:
     good = b'{"id":"' + KEY.encode() + b'","method":"analytic","t_s":[0.0]}'
-    assert is_prediction_document(KEY, good)
+    assert is_framed_document(KEY, good)
     for bad in (
         b"garbage",
         b"",
@@ -243,8 +243,8 @@ def test_a_prediction_document_is_recognised_by_its_id_and_framing() -> None:
         b' {"id":"' + KEY.encode() + b'","m":1}',
         b'{"id":"' + KEY.encode() + b'x","m":1}',
     ):
-        assert not is_prediction_document(KEY, bad), bad
-    assert not is_prediction_document("é" * 64, good)
+        assert not is_framed_document(KEY, bad), bad
+    assert not is_framed_document("é" * 64, good)
 
 
 @pytest.mark.redis
@@ -252,7 +252,7 @@ def test_a_prediction_document_is_recognised_by_its_id_and_framing() -> None:
 async def test_garbage_and_wrong_types_in_redis_are_misses_and_leave_the_breaker_closed(
     prefix: str,
 ) -> None:
-    layer = _layer(REDIS_URL, prefix, validate=is_prediction_document)
+    layer = _layer(REDIS_URL, prefix, validate=is_framed_document)
     raw = aioredis.Redis.from_url(REDIS_URL)
     try:
         good = b'{"id":"' + KEY.encode() + b'","t_s":[0.0]}'
