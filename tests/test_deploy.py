@@ -7,7 +7,6 @@ skips, except in CI (``CI`` set), where it fails: ``scripts/ensure-nginx.sh`` in
 
 from __future__ import annotations
 
-import os
 import re
 import shutil
 import subprocess
@@ -18,6 +17,7 @@ import pytest
 import yaml
 
 from app.settings import MiB, Settings
+from tests import ci
 
 ROOT = Path(__file__).resolve().parents[1]
 COMPOSE = ROOT / "compose.yaml"
@@ -85,9 +85,7 @@ def test_nginx_agrees_with_the_settings(compose: dict[str, Any]) -> None:
 
 def test_nginx_accepts_the_config(tmp_path: Path) -> None:
     if shutil.which("nginx") is None:
-        if os.environ.get("CI"):
-            pytest.fail("nginx is not installed (in CI: run scripts/ensure-nginx.sh)")
-        pytest.skip("nginx is not installed")
+        ci.missing("nginx is not installed (scripts/ensure-nginx.sh installs it)")
     text = NGINX_CONF.read_text()
     for name in REPLICAS:
         text = text.replace(f"{name}:8000", "127.0.0.1:8000")

@@ -22,6 +22,7 @@ import redis.asyncio as aioredis
 from app.cache.redis import CircuitBreaker, RedisByteCache
 from app.cache.tiered import is_framed_document
 from app.metrics import CACHE_LOOKUPS
+from tests import ci
 from tests.api.conftest import make_api
 from tests.e2e.conftest import free_port
 
@@ -38,7 +39,7 @@ def _redis_answers() -> bool:
 
 
 _REDIS_UP = _redis_answers()
-if not _REDIS_UP and os.environ.get("CI"):
+if not _REDIS_UP and ci.IN_CI:
     _NO_REDIS = f"no Redis answers at {REDIS_URL} (in CI: run scripts/ensure-redis.sh)"
 
     def requires_redis(test: Any) -> Any:

@@ -17,6 +17,7 @@ from urllib.parse import urlsplit
 
 import pytest
 
+from tests import ci
 from tests.e2e.conftest import start_server, stop_server
 
 CHROMIUM = Path(os.environ.get("GYRODRIFT_TEST_CHROMIUM", "/usr/bin/chromium"))
@@ -33,11 +34,8 @@ def _require_browser() -> None:
             import playwright.async_api  # noqa: F401
         except ImportError:
             missing = "the playwright package is missing (pip install -e '.[test]')"
-    if missing is None:
-        return
-    if os.environ.get("CI", "").lower() in ("1", "true", "yes"):
-        pytest.fail(f"browser tests need Chromium in CI: {missing}")
-    pytest.skip(missing)
+    if missing is not None:
+        ci.missing(f"browser tests need Chromium: {missing}")
 
 
 @pytest.fixture(scope="session")

@@ -14,6 +14,7 @@ import httpx
 import pytest
 
 from api_schemas import SEED_SCENARIO_REQUEST
+from tests import ci
 from tests.e2e.conftest import Server
 
 BIN = Path(sys.executable).parent
@@ -96,9 +97,7 @@ def test_openapi_python_client_calls_both_operations(server: Server, tmp_path: P
 
 
 @pytest.mark.java
-@pytest.mark.skipif(
-    shutil.which("java") is None and not os.environ.get("CI"), reason="Java is not installed"
-)
+@pytest.mark.skipif(shutil.which("java") is None and not ci.IN_CI, reason="Java is not installed")
 def test_openapi_generator_validates_and_generates_typescript_and_java(
     server: Server, tmp_path: Path
 ) -> None:
@@ -147,12 +146,8 @@ export const call = () => api.predictDrift({ predictionRequest: byQuaternion });
 
 
 @pytest.mark.java
-@pytest.mark.skipif(
-    shutil.which("java") is None and not os.environ.get("CI"), reason="Java is not installed"
-)
-@pytest.mark.skipif(
-    shutil.which("npm") is None and not os.environ.get("CI"), reason="npm is not installed"
-)
+@pytest.mark.skipif(shutil.which("java") is None and not ci.IN_CI, reason="Java is not installed")
+@pytest.mark.skipif(shutil.which("npm") is None and not ci.IN_CI, reason="npm is not installed")
 def test_typescript_client_compiles_with_tsc(server: Server, tmp_path: Path) -> None:
     """The typescript-fetch client and a call with a quaternion attitude, no key, type-check
     under tsc --strict (TypeScript from the npm registry)."""

@@ -28,6 +28,7 @@ import pytest
 
 import core
 from api_schemas import Limits, parse_prediction_request, to_core_request
+from tests import ci
 from tests.api.conftest import load_vectors
 from tests.e2e.conftest import REPO, Server, start_server, stop_server
 from tests.e2e.redis_server import REDIS_SERVER, RedisServer
@@ -35,9 +36,7 @@ from tests.e2e.redis_server import REDIS_SERVER, RedisServer
 pytestmark = pytest.mark.timeout(150)
 
 if REDIS_SERVER is None:
-    if os.environ.get("CI") == "true":
-        pytest.fail("redis-server is not installed (required in CI)", pytrace=False)
-    pytest.skip("redis-server is not installed", allow_module_level=True)
+    ci.missing("redis-server is not installed")
 
 VISIBILITY_S = 3
 

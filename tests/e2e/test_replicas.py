@@ -7,7 +7,6 @@ and restarting it disturbs nothing else.
 from __future__ import annotations
 
 import copy
-import os
 import time
 from collections.abc import Iterator
 from typing import Any
@@ -16,15 +15,14 @@ import httpx
 import pytest
 
 from api_schemas import SEED_SCENARIO_REQUEST
+from tests import ci
 from tests.e2e.conftest import Server, start_server, stop_server
 from tests.e2e.redis_server import REDIS_SERVER, RedisServer
 
 pytestmark = [
     pytest.mark.redis,
     # In CI a missing redis-server is a failure (scripts/ensure-redis.sh installs it), not a skip.
-    pytest.mark.skipif(
-        REDIS_SERVER is None and not os.environ.get("CI"), reason="redis-server is not on PATH"
-    ),
+    pytest.mark.skipif(REDIS_SERVER is None and not ci.IN_CI, reason="redis-server is not on PATH"),
 ]
 
 
