@@ -3,10 +3,8 @@
 from __future__ import annotations
 
 import copy
-import json
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
-from pathlib import Path
 from typing import Any
 
 import httpx
@@ -15,15 +13,9 @@ from fastapi import FastAPI
 
 from app.main import create_app
 from app.settings import Settings
+from tests.vectors import load_vectors
 
-VECTORS = Path(__file__).resolve().parents[2].parent / "shared" / "vectors" / "seed_scenario.json"
-
-
-def load_vectors() -> dict[str, Any]:
-    if not VECTORS.exists():
-        pytest.fail(f"reference vectors not found at {VECTORS} (shared/ beside the checkout)")
-    data: dict[str, Any] = json.loads(VECTORS.read_text())
-    return data
+__all__ = ["load_vectors", "make_api", "serving"]
 
 
 @pytest.fixture(scope="session")

@@ -2,24 +2,18 @@
 
 from __future__ import annotations
 
-import json
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
 
 import core
-
-VECTORS = Path(__file__).resolve().parents[3] / "shared" / "vectors" / "seed_scenario.json"
+from tests.vectors import load_vectors
 
 
 @pytest.fixture(scope="session")
 def vectors() -> dict[str, Any]:
-    if not VECTORS.exists():
-        pytest.fail(f"reference vectors not found at {VECTORS} (shared/ beside the checkout)")
-    data: dict[str, Any] = json.loads(VECTORS.read_text())
-    return data
+    return load_vectors()
 
 
 def xyz(d: dict[str, list[float]]) -> np.ndarray:
