@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 import core
+from core.examples import seed_scenario
 from tests.vectors import load_vectors
 
 
@@ -27,3 +28,22 @@ def bias_model(bias: tuple[float, float, float], **kw: Any) -> core.PlatformMode
         drift=core.DriftPolynomial(np.array([[0, 0, 0]]), np.array([bias])),
         **kw,
     )
+
+
+def degenerate_models() -> dict[str, core.PlatformModel]:
+    """The seed scenario bent to the edges: no drift, the poles, the equator, platform axes along
+    NED, no Earth rate (for every method: each must match the reference there)."""
+    base = seed_scenario()
+    zero = core.DriftPolynomial(np.array([[0, 0, 0]]), np.zeros((1, 3)))
+    return {
+        "zero drift": core.PlatformModel(base.site, base.attitude_np, zero),
+        "pole": core.PlatformModel(core.GeodeticSite(np.pi / 2), base.attitude_np, base.drift),
+        "south pole": core.PlatformModel(
+            core.GeodeticSite(-np.pi / 2), base.attitude_np, base.drift
+        ),
+        "equator": core.PlatformModel(core.GeodeticSite(0.0), base.attitude_np, base.drift),
+        "axis aligned": core.PlatformModel(base.site, np.eye(3), base.drift),
+        "no earth rate": core.PlatformModel(
+            base.site, base.attitude_np, base.drift, earth_rate_rad_s=0.0
+        ),
+    }

@@ -9,7 +9,7 @@ import core
 from core.examples import seed_scenario
 from core.model.compiled import compile_model
 
-from .conftest import bias_model
+from .conftest import bias_model, degenerate_models
 
 
 def test_bias_only_is_one_exact_interval() -> None:
@@ -95,26 +95,9 @@ def test_interval_table_is_consistent() -> None:
         assert np.linalg.norm(iv.axis) == pytest.approx(1.0, rel=1e-15)
 
 
-def _models_degenerate() -> dict[str, core.PlatformModel]:
-    base = seed_scenario()
-    zero = core.DriftPolynomial(np.array([[0, 0, 0]]), np.zeros((1, 3)))
-    return {
-        "zero drift": core.PlatformModel(base.site, base.attitude_np, zero),
-        "pole": core.PlatformModel(core.GeodeticSite(np.pi / 2), base.attitude_np, base.drift),
-        "south pole": core.PlatformModel(
-            core.GeodeticSite(-np.pi / 2), base.attitude_np, base.drift
-        ),
-        "equator": core.PlatformModel(core.GeodeticSite(0.0), base.attitude_np, base.drift),
-        "axis aligned": core.PlatformModel(base.site, np.eye(3), base.drift),
-        "no earth rate": core.PlatformModel(
-            base.site, base.attitude_np, base.drift, earth_rate_rad_s=0.0
-        ),
-    }
-
-
-@pytest.mark.parametrize("name", list(_models_degenerate()))
+@pytest.mark.parametrize("name", list(degenerate_models()))
 def test_degenerate_inputs_are_finite_and_close_to_the_reference(name: str) -> None:
-    model = _models_degenerate()[name]
+    model = degenerate_models()[name]
     t = np.linspace(0.0, 1e4, 201)
     cmp = core.compare(model, t, tolerance=1e-2)
     for sol in (cmp.solution, cmp.reference):

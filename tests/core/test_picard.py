@@ -25,7 +25,7 @@ from core.methods.picard import solve_picard
 from core.methods.reference import solve_reference
 from core.model.compiled import compile_model
 
-from .conftest import bias_model, xyz
+from .conftest import bias_model, degenerate_models, xyz
 
 G = core.normal_gravity(np.radians(47.23))
 STATS = {
@@ -103,18 +103,7 @@ def test_matches_shared_vectors(vectors: dict[str, Any], horizon: str) -> None:
 
 def _degenerate() -> dict[str, core.PlatformModel]:
     base = seed_scenario()
-    zero = core.DriftPolynomial(np.array([[0, 0, 0]]), np.zeros((1, 3)))
-    return {
-        "zero drift": core.PlatformModel(base.site, base.attitude_np, zero),
-        "pole": core.PlatformModel(core.GeodeticSite(np.pi / 2), base.attitude_np, base.drift),
-        "south pole": core.PlatformModel(
-            core.GeodeticSite(-np.pi / 2), base.attitude_np, base.drift
-        ),
-        "equator": core.PlatformModel(core.GeodeticSite(0.0), base.attitude_np, base.drift),
-        "axis aligned": core.PlatformModel(base.site, np.eye(3), base.drift),
-        "no earth rate": core.PlatformModel(
-            base.site, base.attitude_np, base.drift, earth_rate_rad_s=0.0
-        ),
+    return degenerate_models() | {
         "drift from zero": core.PlatformModel(
             base.site,
             np.eye(3),
