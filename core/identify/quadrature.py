@@ -9,7 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from core.arrays import FloatArray
+from core.arrays import FloatArray, split_evenly
 from core.errors import WorkLimitError
 from core.methods.picard.basis import LobattoBasis, lobatto_basis
 from core.model.compiled import CompiledModel
@@ -52,12 +52,7 @@ def _degree(powers: NDArray[np.int64]) -> int:
 def _grid(problem: CompiledModel, t_read: FloatArray, degree: int, nu_max: float) -> _Grid:
     hist = problem.history
     t_end = float(t_read[-1])
-    cuts = [np.array([0.0, t_end]), t_read]
-    breaks = hist.breaks_s
-    cuts.append(breaks[(breaks > 0.0) & (breaks < t_end)])
-    if hist.kind == "cubic":
-        cuts.append(hist.t_s[(hist.t_s > 0.0) & (hist.t_s < t_end)])
-    coarse = np.unique(np.concatenate(cuts))
+    coarse = np.union1d(hist.pieces_until(t_end), t_read)
     omega_s = max(degree, 1) * (problem.rate_rad_s + 2.0 * nu_max)
     if hist.kind != "static":
         # The specific force itself may turn fast (a rate table): bound its phase rate by the
@@ -73,20 +68,14 @@ def _grid(problem: CompiledModel, t_read: FloatArray, degree: int, nu_max: float
     if float(pieces.sum()) * MIN_NODES > MAX_NODES:
         raise WorkLimitError("experiments", f"needs more than {MAX_NODES} quadrature nodes")
     count = pieces.astype(np.int64)
-    if np.all(count == 1):
-        edges = coarse
-    else:
-        seg = np.repeat(np.arange(lengths.size), count)
-        first = np.cumsum(count) - count
-        k = np.arange(seg.size) - first[seg]
-        edges = np.unique(np.append(coarse[seg] + lengths[seg] * (k / count[seg]), t_end))
+    edges = split_evenly(coarse, count)
+    if edges is not coarse:
         edges[np.searchsorted(edges, t_read)] = t_read  # readings exactly on edges
-    k_hist = {"static": 0, "previous": 0, "linear": 1, "cubic": 3}[hist.kind]
     x = 0.5 * omega_s * float(np.max(np.diff(edges)))
     m = 2
     while m < MAX_NODES_PER_WINDOW and (0.5 * x) ** m / math.factorial(m) > 1e-15:
         m += 1
-    n = int(min(max(degree * k_hist + m, MIN_NODES), MAX_NODES_PER_WINDOW))
+    n = int(min(max(degree * hist.piece_degree + m, MIN_NODES), MAX_NODES_PER_WINDOW))
     basis = lobatto_basis(n)
     a, bnd = edges[:-1], edges[1:]
     half = 0.5 * (bnd - a)

@@ -72,6 +72,21 @@ class History:
         """Every time where the local derivatives stop being valid (jumps and kinks)."""
         return np.union1d(self.jumps_s, self.kinks_s)
 
+    def pieces_until(self, t_end: float) -> FloatArray:
+        """The ends of the pieces on which ``A`` is one polynomial in ``t``, over
+        ``[0, t_end]``: 0, the breaks inside, the knots of a cubic spline inside, ``t_end``."""
+        cuts = [np.array([0.0, t_end])]
+        breaks = self.breaks_s
+        cuts.append(breaks[(breaks > 0.0) & (breaks < t_end)])
+        if self.kind == "cubic":
+            cuts.append(self.t_s[(self.t_s > 0.0) & (self.t_s < t_end)])
+        return np.unique(np.concatenate(cuts))
+
+    @property
+    def piece_degree(self) -> int:
+        """Degree in ``t`` of ``A`` on one piece (0 static or steps, 1 linear, 3 cubic)."""
+        return {"static": 0, "previous": 0, "linear": 1, "cubic": 3}[self.kind]
+
     def frozen_at(self, t: float) -> History:
         """The value at ``t`` (after a jump there) held for ever: a ``previous`` history
         between two of its jumps, so that a segment ending at a jump sees its left limit."""

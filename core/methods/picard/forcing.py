@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from core.arrays import FloatArray
+from core.arrays import FloatArray, split_evenly
 from core.errors import WorkLimitError
 from core.model.compiled import CompiledModel
 from core.model.frames import cross
@@ -61,12 +61,7 @@ class _Plan:
 def _plan(problem: CompiledModel, t_end: float) -> _Plan:
     """Windows (cut at breaks, subdivided by content phase) and nodes per window."""
     hist = problem.history
-    cuts = [np.array([0.0, t_end])]
-    breaks = hist.breaks_s
-    cuts.append(breaks[(breaks > 0.0) & (breaks < t_end)])
-    if hist.kind == "cubic":
-        cuts.append(hist.t_s[(hist.t_s > 0.0) & (hist.t_s < t_end)])
-    coarse = np.unique(np.concatenate(cuts))
+    coarse = hist.pieces_until(t_end)
     # Rough bounds of the drift rate and of its sensitivity to the attitude, on the coarse
     # edges (a subsample if there are many) and a uniform grid.
     stride = max(1, coarse.size // 2000)
@@ -90,18 +85,10 @@ def _plan(problem: CompiledModel, t_end: float) -> _Plan:
         count = np.maximum(pieces.astype(np.int64), 1)
     else:
         count = np.ones(lengths.size, dtype=np.int64)
-    if np.all(count == 1):
-        edges = coarse
-    else:
-        seg = np.repeat(np.arange(lengths.size), count)
-        first = np.cumsum(count) - count
-        k = np.arange(seg.size) - first[seg]
-        edges = np.append(coarse[seg] + lengths[seg] * (k / count[seg]), t_end)
-        edges = np.unique(edges)
+    edges = split_evenly(coarse, count)
     # Nodes: the integrand is a polynomial of degree p in t (history pieces) times a rotation
     # turning by at most x = omega_s h / 2 over the half window: Chebyshev tail ~ (x/2)^m / m!.
-    k_hist = {"static": 0, "previous": 0, "linear": 1, "cubic": 3}[hist.kind]
-    p = _degree(problem) * k_hist
+    p = _degree(problem) * hist.piece_degree
     x = 0.5 * omega_s * float(np.max(np.diff(edges))) if edges.size > 1 else 0.0
     m = 2
     while m < MAX_NODES_PER_WINDOW and (0.5 * x) ** m / math.factorial(m) > 1e-14:
