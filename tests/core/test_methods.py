@@ -65,18 +65,20 @@ def test_auto_on_the_papers_scenario_meets_the_tolerance() -> None:
     assert deviation <= 1e-2 * np.max(ref.nu_rad_s)
 
 
-@pytest.mark.parametrize(("horizon_s", "measured"), [(1e3, 3), (1e4, 23), (86400.0, 188)])
+@pytest.mark.parametrize(("horizon_s", "model_md"), [(1e3, 3), (1e4, 26), (86400.0, None)])
 def test_analytic_interval_estimate_is_within_a_quarter_of_the_count(
-    horizon_s: float, measured: int
+    horizon_s: float, model_md: int | None
 ) -> None:
-    """The estimate that decides between the methods, against the interval counts the analytic
-    method really needs on the paper's scenario (eps = 1e-2, at rest)."""
+    """The estimate that decides between the methods, against the interval count the analytic
+    method really needs on the paper's scenario (eps = 1e-2, at rest), counted here; and that
+    count against MODEL.md section 5's (3 over 1e3 s, 26 over 1e4 s) within 10 %: MODEL.md's run
+    checks the ends on a 1 % grid, this one predicts them (no figure for 24 h)."""
     t = np.linspace(0.0, horizon_s, 1001)
     estimate = core.estimate_work(seed_scenario(), t, "analytic", 1e-2)
-    assert len(core.predict(seed_scenario(), t, "analytic").intervals) == pytest.approx(
-        measured, rel=0.1
-    )
-    assert estimate.analytic_intervals == pytest.approx(measured, rel=0.25)
+    count = len(core.predict(seed_scenario(), t, "analytic").intervals)
+    if model_md is not None:
+        assert count == pytest.approx(model_md, rel=0.1)
+    assert estimate.analytic_intervals == pytest.approx(count, rel=0.25)
 
 
 def test_auto_takes_picard_on_a_rate_table() -> None:
