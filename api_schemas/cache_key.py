@@ -45,5 +45,5 @@ def cache_key(canonical: dict[str, Any]) -> str:
         orjson.dumps(_structure(canonical, arrays), option=orjson.OPT_SORT_KEYS)
     )
     for array in arrays:
-        digest.update(array.tobytes())  # a copy, but sha256 wants a plain buffer
+        digest.update(array.data)  # C-contiguous (see _structure): hashed in place, no copy
     return digest.hexdigest()

@@ -33,7 +33,7 @@ from api_schemas.parse import (
 )
 from api_schemas.units import AccelerationUnit, RateUnit
 from core import EARTH_RATE_RAD_S, QUATERNION_NORM_TOLERANCE
-from core.types import Method, Representation
+from core.types import Interpolation, Method, Representation
 
 __all__ = [
     "AccelerationInput",
@@ -204,10 +204,11 @@ class AccelerationHistory(StrictModel):
     a_e: Samples = Field(description="East component of the specific force, in unit.")
     a_d: Samples = Field(description="Down component of the specific force, in unit.")
     unit: AccelerationUnit = Field("m/s^2", description="Unit of a_n, a_e, a_d: m/s^2 or g.")
-    interpolation: Literal["linear", "cubic", "previous"] = Field(
+    interpolation: Interpolation = Field(
         "linear",
         description=(
-            "Between samples: linear (piecewise linear), cubic (not-a-knot cubic spline) or "
+            "Between samples: linear (piecewise linear), cubic (not-a-knot cubic spline; natural "
+            "with fewer than 4 samples) or "
             "previous (each sample held until the next)."
         ),
     )
@@ -230,7 +231,7 @@ class StoredAccelerationHistory(StrictModel):
     history_id: str = Field(
         pattern=r"^[0-9a-f]{64}$", description="The id answered by POST /v1/histories."
     )
-    interpolation: Literal["linear", "cubic", "previous"] = Field(
+    interpolation: Interpolation = Field(
         "linear", description="Between samples: linear, cubic or previous (as inline)."
     )
 
@@ -257,8 +258,9 @@ OUTPUT_SERIES: tuple[str, ...] = get_args(OutputSeries)
 class OutputGrid(StrictModel):
     """Times at which to report the drift: either ``t_end_s`` with ``step_s``, or ``t_s``.
 
-    ``t_end_s``/``step_s``: the grid 0, step, 2 step, ... up to ``t_end_s``, which is included
-    when it is a multiple of the step within rounding (1e-9 relative).
+    ``t_end_s``/``step_s``: the grid 0, step, 2 step, ... below ``t_end_s``, then ``t_end_s``
+    itself, always (a multiple of the step within 1e-9 relative replaces the last multiple;
+    otherwise the last step is shorter).
     """
 
     t_end_s: float | None = Field(None, gt=0.0, description="Last time of the regular grid, s.")

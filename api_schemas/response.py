@@ -11,6 +11,8 @@ from typing import Literal
 
 from pydantic import BaseModel, Field
 
+from core.types import Branch, EndReason, SolverName
+
 __all__ = [
     "AxisSeries",
     "EllipticCoefficients",
@@ -32,9 +34,7 @@ class AxisSeries(BaseModel):
     z: list[float]
 
 
-Branch = Literal["ch", "sh", "sin", "rational", "exponential", "zero", "elliptic"]
-EndReason = Literal["tolerance", "max_length", "discontinuity", "singularity", "end", "min_length"]
-Solver = Literal["analytic", "numerical", "picard"]
+Solver = SolverName  # the core's Literals, one definition (core.types)
 
 
 class EllipticCoefficients(BaseModel):

@@ -259,7 +259,7 @@ def history_to_core(
         raise InvalidRequest.at(
             (*loc, "t_s"), f"times beyond +-{MAX_HISTORY_TIME_S:g} s", "out_of_range"
         )
-    f = np.column_stack([acc.a_n, acc.a_e, acc.a_d]).astype(np.float64)
+    f = np.column_stack([acc.a_n, acc.a_e, acc.a_d]).astype(np.float64, copy=False)
     f *= M_S2_PER_ACCELERATION_UNIT[acc.unit]
     history = core.SpecificForceHistory(
         t_s=t, specific_force_ned_m_s2=f, interpolation=acc.interpolation
