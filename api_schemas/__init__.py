@@ -7,7 +7,7 @@ This package imports ``core``, never ``app``.
 """
 
 from api_schemas.cache_key import DOCUMENT_VERSION, cache_key
-from api_schemas.encode import encode_prediction
+from api_schemas.encode import encode_prediction, is_prediction_document
 from api_schemas.errors import FieldError, InvalidRequest, invalid_request_from_core
 from api_schemas.examples import SEED_SCENARIO_REQUEST
 from api_schemas.histories import ParsedHistory, StoredHistory, parse_history_csv
@@ -39,6 +39,7 @@ __all__ = [
     "cache_key",
     "CoreRequest",
     "encode_prediction",
+    "is_prediction_document",
     "invalid_request_from_core",
     "output_grid",
     "to_core_request",

@@ -30,7 +30,13 @@ from api_schemas.to_core import CoreRequest
 from api_schemas.units import RESPONSE_UNITS
 from core.arrays import FloatArray
 
-__all__ = ["encode_prediction"]
+__all__ = ["encode_prediction", "is_prediction_document"]
+
+
+def is_prediction_document(key: str, value: bytes) -> bool:
+    """Whether ``value`` is the ``Prediction`` document of ``key`` (its first two members, as
+    ``encode_prediction`` writes them), not another kind stored under a key of the same form."""
+    return value.startswith(b'{"id":"' + key.encode("ascii", "replace") + b'","method":')
 
 
 def _array(v: FloatArray) -> FloatArray:

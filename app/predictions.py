@@ -23,7 +23,7 @@ from pathlib import Path
 
 from anyio import CapacityLimiter
 
-from api_schemas import CoreRequest
+from api_schemas import CoreRequest, is_prediction_document
 from app.cache.tiered import CacheHit, Layer, ServedDocument, SingleFlight, TieredCache, is_key
 from app.compute import tasks
 from app.compute.pool import WorkPool
@@ -180,7 +180,11 @@ class PredictionService:
         )
 
     async def lookup(self, key: str) -> CacheHit | None:
-        """A cached document by id; ids that cannot be keys are not looked up anywhere."""
+        """A cached prediction by id; anything else under the key (an identification) is not,
+        and ids that cannot be keys are not looked up anywhere."""
         if not is_key(key):
             return None
-        return await self.cache.lookup(key)
+        hit = await self.cache.lookup(key)
+        if hit is None or not is_prediction_document(key, hit.value):
+            return None
+        return hit

@@ -112,6 +112,20 @@ async def test_get_answers_identification_documents_only(
     assert (await api.get("/v1/identifications/not-a-key")).status_code == 404
 
 
+async def test_prediction_routes_answer_prediction_documents_only(
+    own_api: httpx.AsyncClient, twelve: dict[str, Any]
+) -> None:
+    """An identification's id is a 64-hex key like a prediction's: GET /v1/predictions/{id},
+    its CSV and its plot answer 404 for it (the plot used to fail with a 500)."""
+    ident = await own_api.post("/v1/identifications", json=twelve)
+    assert ident.status_code == 200
+    iid = ident.json()["id"]
+    for path in (f"/v1/predictions/{iid}", f"/v1/predictions/{iid}/plot.png"):
+        assert (await own_api.get(path)).status_code == 404, path
+    csv = await own_api.get(f"/v1/predictions/{iid}", headers={"Accept": "text/csv"})
+    assert csv.status_code == 404
+
+
 async def test_static_quadratic_bench_names_the_unidentifiable_combinations(
     api: httpx.AsyncClient,
 ) -> None:
