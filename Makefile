@@ -11,7 +11,8 @@ STAMP := $(VENV)/.installed
 .PHONY: serve test test-all lint bench
 
 $(STAMP): pyproject.toml
-	test -x $(BIN)/python || $(PY) -m venv $(VENV)
+	bash scripts/ensure-python-venv.sh $(PY)
+	test -x $(BIN)/pip || $(PY) -m venv --clear $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e '.[test]'
 	touch $(STAMP)
@@ -23,12 +24,14 @@ test: $(STAMP)
 	bash scripts/ensure-redis.sh
 	bash scripts/ensure-nginx.sh
 	bash scripts/ensure-chromium.sh
+	bash scripts/ensure-java-npm.sh
 	$(BIN)/python -m pytest
 
 test-all: $(STAMP)
 	bash scripts/ensure-redis.sh
 	bash scripts/ensure-nginx.sh
 	bash scripts/ensure-chromium.sh
+	bash scripts/ensure-java-npm.sh
 	$(BIN)/python -m pytest -m "slow or not slow"
 
 lint: $(STAMP)
