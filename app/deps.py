@@ -8,9 +8,10 @@ from fastapi import Depends
 from starlette.requests import Request
 
 from app.identifications import IdentificationService
+from app.jobs.service import JobService
 from app.predictions import PredictionService
 
-__all__ = ["ServiceDep", "IdentificationDep"]
+__all__ = ["ServiceDep", "IdentificationDep", "JobsDep"]
 
 
 async def get_service(request: Request) -> PredictionService:
@@ -28,3 +29,11 @@ async def get_identifications(request: Request) -> IdentificationService:
 
 
 IdentificationDep = Annotated[IdentificationService, Depends(get_identifications)]
+
+
+async def get_jobs(request: Request) -> JobService:
+    jobs: JobService = request.app.state.jobs
+    return jobs
+
+
+JobsDep = Annotated[JobService, Depends(get_jobs)]

@@ -105,8 +105,9 @@ class CircuitBreaker:
 
 class RedisByteCache:
     """``ByteCache`` over Redis: values expire after ``ttl_s``; larger than ``max_value_bytes``,
-    they are not stored. Keys are ``{prefix}prediction:{key}``. A value read back is answered
-    only if ``validate(key, value)`` holds (by default: it is the prediction document of key).
+    they are not stored. Keys are ``{prefix}prediction:{key}`` for every kind of document (the
+    name kept from when only predictions were stored). A value read back is answered only if
+    ``validate(key, value)`` holds (by default: it is framed as the document of ``key``).
     """
 
     layer = "redis"

@@ -25,7 +25,6 @@ __all__ = [
     "read_limited_body",
     "body_bytes",
     "check_body_headers",
-    "check_json_body_headers",
     "BodyMediaType",
 ]
 
@@ -204,8 +203,3 @@ def check_body_headers(request: Request, media_type: BodyMediaType) -> None:
         ",".join(encodings) if encodings else None,
         media,
     )
-
-
-def check_json_body_headers(content_type: str | None, content_encoding: str | None) -> None:
-    """``check_body_headers`` for JSON, given the header values (one of each) themselves."""
-    _check(content_type, content_encoding, _MEDIA["application/json"])

@@ -19,20 +19,18 @@ from __future__ import annotations
 
 import io
 import threading
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
-import matplotlib
 import numpy as np
 import orjson
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
 
 from app.render.csv_format import DisplayUnits
 from core.arrays import FloatArray
 
-__all__ = ["render_plot", "PlotFormat", "MAX_PLOT_BUCKETS", "MAX_MARKED_INTERVALS"]
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
+__all__ = ["render_plot", "PlotFormat", "MAX_PLOT_BUCKETS", "MAX_MARKED_INTERVALS"]
 
 PlotFormat = Literal["svg", "png"]
 MAX_PLOT_BUCKETS = 2000
@@ -179,6 +177,13 @@ def render_plot(
     """
     doc = orjson.loads(document)
     ref = None if reference is None else orjson.loads(reference)
+    # matplotlib is imported on the first plot, not at start-up (about 0.3 s of every process's
+    # import of the app, for a route few requests take); Figure with FigureCanvasAgg needs no
+    # backend switch (no pyplot).
+    import matplotlib
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
     with _LOCK, matplotlib.rc_context(_RC):  # type: ignore[arg-type]
         figure = Figure(figsize=(9.0, 7.5), dpi=100, layout="constrained")
         FigureCanvasAgg(figure)

@@ -12,7 +12,9 @@ from starlette.requests import Request
 from starlette.responses import Response, StreamingResponse
 
 from api_schemas.jobs import TERMINAL_STATUSES, Job, JobRequest, SweepRequest, SweepResult
-from app.http.body import check_json_body_headers, read_limited_body
+from app.cache.tiered import is_key
+from app.deps import JobsDep
+from app.http.body import body_bytes, check_body_headers, read_limited_body
 from app.http.errors import ProblemException
 from app.http.openapi import documented_problem, extend_openapi
 from app.http.security import require_api_key
@@ -21,22 +23,15 @@ from app.jobs.service import JobService
 from app.jobs.sweep import sweep_csv
 from app.render.csv_format import CSV_MEDIA_TYPE, wants_csv
 
-__all__ = ["router", "get_jobs", "install_openapi"]
+__all__ = ["router", "install_openapi"]
 
 router = APIRouter(prefix="/v1/jobs", tags=["jobs"], dependencies=[Depends(require_api_key("v1"))])
 
-_ID = re.compile(r"[0-9a-f]{64}")
 _PREFER_WAIT = re.compile(r"(?:^|[,;\s])wait\s*=\s*([0-9]+(?:\.[0-9]*)?)", re.IGNORECASE)
 MAX_WAIT_S = 60.0
 SSE_HEARTBEAT_S = 15.0
 
 
-async def get_jobs(request: Request) -> JobService:
-    jobs: JobService = request.app.state.jobs
-    return jobs
-
-
-JobsDep = Annotated[JobService, Depends(get_jobs)]
 JobId = Annotated[str, Path(description="Job id (SHA-256 hex of its parameters).")]
 
 
@@ -51,7 +46,7 @@ def _json(
 async def _doc(jobs: JobService, job_id: str) -> dict[str, Any]:
     """The job's document; ``JobGone`` (404) for an id no job can have, as for an unknown one.
     (``app.http.errors`` answers ``JobGone`` and ``JobStoreUnavailable``: 404 and 503.)"""
-    if _ID.fullmatch(job_id) is None:
+    if not is_key(job_id):
         raise JobGone(job_id)
     return await jobs.get(job_id)
 
@@ -85,30 +80,12 @@ async def _doc(jobs: JobService, job_id: str) -> dict[str, Any]:
 )
 async def submit_job(request: Request, jobs: JobsDep) -> Response:
     """Run a prediction, an identification or a sweep in the background; poll its document."""
-    content_types = request.headers.getlist("content-type")
-    if len(content_types) > 1:
-        raise ProblemException(
-            415,
-            "Unsupported Media Type",
-            "send one Content-Type, application/json",
-            problem="unsupported-media-type",
-        )
-    encodings = request.headers.getlist("content-encoding")
-    check_json_body_headers(
-        content_types[0] if content_types else None, ",".join(encodings) if encodings else None
-    )
+    check_body_headers(request, "application/json")
     service = jobs.predictions
     body = await read_limited_body(
         request, service.max_body_bytes, service.spool, service.inline_bytes
     )
-    if body.path is not None:
-        try:
-            data = await service.pool.run_in_thread(body.path.read_bytes)
-        finally:
-            body.path.unlink(missing_ok=True)
-    else:
-        assert body.data is not None
-        data = body.data
+    data = await body_bytes(body, service.pool)
     job_id, doc = await jobs.submit(data)
     return _json(doc, 202, {"Location": f"{router.prefix}/{job_id}"})
 

@@ -36,6 +36,8 @@ def _page() -> bytes:
 
 
 _PAGE = _page()
+_IDENTIFY_PAGE = (WEB_DIR / "identify.html").read_bytes()  # read once, as _PAGE is
+_FAVICON_SVG = (WEB_DIR / "static" / "favicon.svg").read_bytes()
 _NO_CACHE = {"Cache-Control": "no-cache"}
 
 
@@ -54,13 +56,13 @@ async def bench_page() -> Response:
 async def identification_page() -> Response:
     """Identification: load bench readings (or simulate some), see the estimates with their
     standard errors and the combinations the data cannot see."""
-    return HTMLResponse((WEB_DIR / "identify.html").read_bytes(), headers=_NO_CACHE)
+    return HTMLResponse(_IDENTIFY_PAGE, headers=_NO_CACHE)
 
 
 @router.get("/favicon.ico")
 async def favicon() -> Response:
     """Browsers ask for it whatever the page says: the same icon as the page's."""
-    return Response((WEB_DIR / "static" / "favicon.svg").read_bytes(), media_type="image/svg+xml")
+    return Response(_FAVICON_SVG, media_type="image/svg+xml")
 
 
 @router.get("/docs")

@@ -151,6 +151,11 @@ async def test_cors_allows_the_configured_origins_only() -> None:
             },
         )
         assert other.headers.get("access-control-allow-origin") != "https://elsewhere.example"
+        cancel = await client.options(
+            "/v1/jobs/" + "0" * 64,
+            headers={"Origin": "https://lab.example", "Access-Control-Request-Method": "DELETE"},
+        )
+        assert cancel.status_code == 200  # a page on another origin can cancel its job
         simple = await client.get("/healthz", headers={"Origin": "https://lab.example"})
         assert simple.headers["access-control-allow-origin"] == "https://lab.example"
         assert "x-cache-layer" in simple.headers["access-control-expose-headers"].lower()
