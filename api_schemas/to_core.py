@@ -73,7 +73,16 @@ class CoreRequest:
 
     @functools.cached_property
     def estimate(self) -> core.WorkEstimate:
-        return core.estimate_work(self.model, self.t_s, self.method, self.tolerance, self.compare)
+        # to_core_request ran the core's checks on these inputs (check_output_times and
+        # check_history with coverage): not again here.
+        return core.estimate_work(
+            self.model,
+            self.t_s,
+            self.method,
+            self.tolerance,
+            self.compare,
+            inputs_checked=True,
+        )
 
     @property
     def solver(self) -> SolverName:

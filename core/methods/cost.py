@@ -192,12 +192,20 @@ def choose_method(model: PlatformModel, t_s: FloatArray, tolerance: float) -> So
 
 
 def estimate_work(
-    model: PlatformModel, t_s: FloatArray, method: Method, tolerance: float, compare: bool = False
+    model: PlatformModel,
+    t_s: FloatArray,
+    method: Method,
+    tolerance: float,
+    compare: bool = False,
+    *,
+    inputs_checked: bool = False,
 ) -> WorkEstimate:
     """Estimated cost of solving ``model`` on ``t_s`` by ``method`` (``auto`` resolved).
 
     With ``compare`` the numerical reference is added (each method runs twice: timed, then
-    under tracemalloc).
+    under tracemalloc). ``inputs_checked``: the caller has just run :func:`core.check_inputs`'
+    checks on these inputs (the HTTP layer does, before it asks for the estimate), so an O(n)
+    pass over a long history is not made again.
 
     Raises
     ------
@@ -205,7 +213,7 @@ def estimate_work(
         The grid or the history breaks a precondition (:func:`core.check_inputs`), or
         ``method`` is unknown.
     """
-    t = check_inputs(model, t_s)
+    t = np.asarray(t_s, dtype=float) if inputs_checked else check_inputs(model, t_s)
     if method not in _METHOD_NAMES:
         raise InputError(
             "method",
