@@ -101,7 +101,15 @@ class History:
             idx = np.clip(np.searchsorted(self.t_s, t, side="right") - 1, 0, self.t_s.size - 1)
             return self.values[idx]
         if self.kind == "linear":
-            return np.stack([np.interp(t, self.t_s, self.values[:, j]) for j in range(3)], -1)
+            # One searchsorted and weights for the three components at once (np.interp per
+            # column would copy the strided columns on every call); held flat outside.
+            knots, v = self.t_s, self.values
+            seg = np.clip(np.searchsorted(knots, t, side="right") - 1, 0, knots.size - 2)
+            w = ((t - knots[seg]) / (knots[seg + 1] - knots[seg]))[:, None]
+            acc = v[seg] + w * (v[seg + 1] - v[seg])
+            return np.where(
+                (t >= knots[-1])[:, None], v[-1], np.where((t <= knots[0])[:, None], v[0], acc)
+            )
         assert self.spline is not None
         return np.asarray(self.spline(t))
 

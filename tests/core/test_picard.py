@@ -262,10 +262,11 @@ def test_node_forces_match_the_model() -> None:
         np.testing.assert_allclose(
             got, problem.specific_force_p0(inner.ravel()), rtol=1e-14, atol=1e-14 * G
         )
-        at = core.methods.picard.forcing._force_at_times(problem, np.linspace(0.0, 100.0, 57))
-        np.testing.assert_allclose(
-            at, problem.specific_force_p0(np.linspace(0.0, 100.0, 57)), rtol=1e-14, atol=1e-14 * G
-        )
+        if problem.history.kind == "linear":  # the weights against numpy's own interpolation
+            tt = np.linspace(-5.0, 105.0, 57)
+            h = problem.history
+            want = np.stack([np.interp(tt, h.t_s, h.values[:, j]) for j in range(3)], -1)
+            np.testing.assert_allclose(h(tt), want, rtol=1e-14, atol=1e-14 * G)
 
 
 def test_work_budget(monkeypatch: pytest.MonkeyPatch) -> None:

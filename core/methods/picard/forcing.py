@@ -276,29 +276,3 @@ def _force_linear_short(
     tmp *= sd
     out += tmp
     return np.ascontiguousarray(out.transpose(0, 2, 1)).reshape(3, -1)
-
-
-def _force_at_times(problem: CompiledModel, t: FloatArray) -> FloatArray:
-    """``b(t)`` (m, 3) as :meth:`CompiledModel.b` (a step history takes the value after a jump at
-    ``t``), without copying the history's columns on every call."""
-    hist = problem.history
-    if hist.kind in ("static", "cubic"):
-        return problem.specific_force_p0(t)
-    knots = hist.t_s
-    v = hist.values
-    if hist.kind == "previous":
-        acc = v[np.clip(np.searchsorted(knots, t, side="right") - 1, 0, knots.size - 1)]
-    else:
-        seg = np.clip(np.searchsorted(knots, t, side="right") - 1, 0, knots.size - 2)
-        w = ((t - knots[seg]) / (knots[seg + 1] - knots[seg]))[:, None]
-        acc = v[seg] + w * (v[seg + 1] - v[seg])
-        acc = np.where(
-            (t >= knots[-1])[:, None], v[-1], np.where((t <= knots[0])[:, None], v[0], acc)
-        )
-    parts = problem.earth_parts
-    a = problem.rate_rad_s * t
-    return np.asarray(
-        acc @ parts[0].T
-        + np.cos(a)[:, None] * (acc @ parts[1].T)
-        + np.sin(a)[:, None] * (acc @ parts[2].T)
-    )

@@ -19,7 +19,7 @@ from core.methods.picard.basis import (
     _RowPolynomial,
     lobatto_basis,
 )
-from core.methods.picard.forcing import _force_at_nodes, _force_at_times, _Plan
+from core.methods.picard.forcing import _force_at_nodes, _Plan
 from core.model.compiled import CompiledModel, OutputSeries, chunks
 from core.model.frames import (
     quat_apply,
@@ -373,7 +373,7 @@ def _fill_rates(
     qt = quat_from_rotvec(phi)
     if not identity:
         qt = quat_mul(q, qt)
-    b = _force_at_times(problem, tt)
+    b = problem.specific_force_p0(tt)
     omega_p = problem.polynomial(quat_apply_conj(qt, b))
     out.omega_p[part] = omega_p
     out.nu[part] = np.linalg.norm(omega_p, axis=1)
