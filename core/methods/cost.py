@@ -33,6 +33,7 @@ from core.arrays import FloatArray
 from core.errors import InputError
 from core.model.earth import earth_rate_ned, normal_gravity
 from core.model.frames import cross
+from core.model.history import History
 from core.model.inputs import check_inputs
 from core.model.polynomial import compile_polynomial
 from core.types import Method, PlatformModel, SolverName
@@ -105,13 +106,12 @@ def _specific_force_ned(model: PlatformModel, t: FloatArray, gravity: float) -> 
     if model.history is None:
         return np.broadcast_to(np.array([0.0, 0.0, -gravity]), (t.size, 3))
     h = model.history
-    a = np.asarray(h.specific_force_ned_m_s2, dtype=float)
-    ht = np.asarray(h.t_s, dtype=float)
-    if h.interpolation == "previous":
-        idx = np.clip(np.searchsorted(ht, t, side="right") - 1, 0, ht.size - 1)
-        return a[idx]
-    # Linear between samples: for the estimate a cubic history is close enough to it.
-    return np.stack([np.interp(t, ht, a[:, j]) for j in range(3)], axis=1)
+    # The history's own interpolation; a cubic one as linear, close enough for the estimate.
+    kind = "linear" if h.interpolation == "cubic" else h.interpolation
+    samples = History(
+        kind, np.asarray(h.t_s, dtype=float), np.asarray(h.specific_force_ned_m_s2, dtype=float)
+    )
+    return samples(t)
 
 
 def _axis_turn(model: PlatformModel, t: FloatArray) -> tuple[float, float]:
